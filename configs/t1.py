@@ -1,0 +1,100 @@
+"""MORL: the paper's recipe (preference-conditioned PPO with privileged reconstruction) on the T1.
+
+Every field is overridable from the command line: `--config.ppo.learning_rate=3e-4`, `--config.num_envs=8192`.
+"""
+import ml_collections
+
+LEG_JOINTS = (
+    "Left_Hip_Pitch", "Left_Hip_Roll", "Left_Hip_Yaw", "Left_Knee_Pitch", "Left_Ankle_Pitch", "Left_Ankle_Roll",
+    "Right_Hip_Pitch", "Right_Hip_Roll", "Right_Hip_Yaw", "Right_Knee_Pitch", "Right_Ankle_Pitch", "Right_Ankle_Roll",
+)
+
+
+def get_config() -> ml_collections.ConfigDict:
+  c = ml_collections.ConfigDict()
+  c.seed = 0
+  c.num_envs = 4096
+  c.num_timesteps = 200_000_000
+
+  c.env = ml_collections.ConfigDict(dict(
+      mode="morl",  # morl | fixed | baseline | sorl (see mjx_morl/preferences.py)
+      fixed_preference=(1.0, 1.0, 1.0),  # used by mode=fixed: (w_c, w_f, w_r)
+      terrain="curriculum",  # flat | rough | curriculum (flat, rough from perturb.terrain_switch on)
+      joint_names=LEG_JOINTS,
+      sim_dt=0.002,
+      ctrl_dt=0.02,
+      episode_length_s=20.0,
+      history_length=10,  # actor frames stacked for the encoder (0.2 s)
+      action_scale=0.25,  # joint target = default pose + action_scale * action
+      action_clip=4.0,  # |action| bound, i.e. 1 rad around the default pose
+      kp=(200.0, 200.0, 200.0, 200.0, 50.0, 50.0) * 2,  # Booster Gym's gains
+      kd=(5.0, 5.0, 5.0, 5.0, 1.0, 1.0) * 2,
+      # Gaussian sensor noise (std), Booster Gym's levels.
+      noise_gravity=0.01, noise_gyro=0.1, noise_joint_pos=0.01, noise_joint_vel=0.1,
+      command_lin_vel_x=(-1.0, 1.0), command_lin_vel_y=(-0.6, 0.6), command_yaw_rate=(-1.0, 1.0),
+      command_resample_s=(8.0, 12.0),
+      still_probability=0.1,  # fraction of commands that are zero (gait frequency 0: stand)
+      gait_frequency=(1.0, 2.0),  # Hz
+      terminate_height=0.45,  # m, trunk height above the ground
+      reset_joint_noise=0.05, reset_xy=1.0, reset_lin_vel=0.1,
+  ))
+
+  c.reward = ml_collections.ConfigDict(dict(
+      tracking_sigma=0.25,
+      velocity_filter=0.1,  # EMA weight of the newest base velocity in the tracking terms
+      yaw_tracking_weight=0.5,  # yaw term relative to the planar one inside r_c and r_f
+      base_height_target=0.66,
+      feet_distance_ref=0.2,
+      swing_period=0.2,
+      # Regularization terms summed into r_r (Booster Gym's scales; the PPO reward is ctrl_dt * w . r).
+      scales=ml_collections.ConfigDict(dict(
+          survival=0.25, base_height=-20.0, orientation=-5.0, torques=-2e-4, torque_tiredness=-1e-2,
+          power=-2e-3, lin_vel_z=-2.0, ang_vel_xy=-0.2, dof_vel=-1e-4, dof_acc=-1e-7, root_acc=-1e-4,
+          action_rate=-1.0, dof_pos_limits=-1.0, feet_slip=-0.1, feet_yaw_diff=-1.0, feet_yaw_mean=-1.0,
+          feet_roll=-0.1, feet_distance=-1.0, feet_swing=3.0,
+      )),
+  ))
+
+  c.perturb = ml_collections.ConfigDict(dict(
+      force_to_velocity=0.03,  # k: 10 N -> 0.3 m/s, 33 N -> 1 m/s (the command range)
+      torque_to_yaw_rate=0.15,  # k_tau: 3 / 5 / 7 N m -> 0.45 / 0.75 / 1.05 rad/s
+      force_range=(50.0, 20.0),  # per-axis U(-F, F) bound at curriculum 0 and 1 (paper: 50 N -> 20 N)
+      torque_range=(8.0, 5.0),
+      force_interval_s=(3.0, 8.0),  # a force is held this long, then resampled
+      no_force_probability=0.3,  # intervals with no force at all (learn to stop when released)
+      no_torque_probability=0.5,
+      force_curriculum_end=0.5,  # curriculum level at which the force range reaches its end value
+      push_interval_s=(4.0, 8.0),
+      push_velocity=(0.0, 0.6),  # max velocity impulse (m/s) at curriculum 0 and 1
+      terrain_switch=0.5,  # curriculum level from which terrain=curriculum is rough
+      friction=(0.3, 1.5),
+      trunk_com_offset=0.05,  # m per axis
+      trunk_mass_scale=(0.8, 1.2),
+      link_mass_scale=(0.98, 1.02),
+      gain_scale=(0.95, 1.05),  # kp and kd, per joint
+      joint_friction=(0.0, 1.0),  # N m Coulomb friction per joint
+      action_delay_substeps=(0, 9),  # 0 - 18 ms latency
+  ))
+
+  c.network = ml_collections.ConfigDict(dict(
+      encoder_hidden=(256, 128), latent_size=32, decoder_hidden=(128,),
+      actor_hidden=(256, 128, 128), critic_hidden=(256, 256, 128),
+      activation="elu",
+      init_noise_std=0.5,
+      vector_critic=False,  # one value head per objective, advantage = w . A (see README)
+  ))
+
+  c.ppo = ml_collections.ConfigDict(dict(
+      unroll_length=24, num_minibatches=4, num_updates_per_batch=5,
+      learning_rate=1e-3, lr_schedule="adaptive_kl", desired_kl=0.01,  # lr_schedule: fixed | adaptive_kl
+      discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2, entropy_cost=0.01, value_loss_coef=1.0,
+      max_grad_norm=1.0, reconstruction_coef=1.0, force_reconstruction_coef=1.0,
+  ))
+
+  c.run = ml_collections.ConfigDict(dict(
+      steps_per_call=1,  # train steps per jitted call
+      log_every=1,  # calls between metric lines
+      checkpoint_every=50,  # calls between checkpoints
+      keep_checkpoints=3,
+  ))
+  return c

@@ -1,0 +1,1 @@
+"""Environments: the Booster T1 MORL locomotion task."""
