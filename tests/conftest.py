@@ -1,0 +1,33 @@
+"""Session-wide fixtures: one smoke config and one env, so compiled functions are shared across tests."""
+import jax
+import pytest
+
+from configs import smoke
+from mjx_morl.envs.t1 import T1Env
+
+
+@pytest.fixture(scope="session")
+def smoke_config():
+  return smoke.get_config()
+
+
+@pytest.fixture(scope="session")
+def env(smoke_config):
+  c = smoke_config
+  return T1Env(c.env, c.reward, c.perturb)
+
+
+@pytest.fixture(scope="session")
+def eval_env(smoke_config):
+  c = smoke_config
+  return T1Env(c.env, c.reward, c.perturb, evaluation=True)
+
+
+@pytest.fixture(scope="session")
+def reset_fn(env):
+  return jax.jit(jax.vmap(env.reset))
+
+
+@pytest.fixture(scope="session")
+def step_fn(env):
+  return jax.jit(jax.vmap(env.step))
