@@ -1,0 +1,184 @@
+"""The deployed policy in numpy alone: normalizer, encoder and actor of an `export.py` file, plus the clocks.
+
+This module imports numpy only, so it runs on the robot and in plain MuJoCo without JAX. `NumpyPolicy` keeps
+what the env keeps between policy steps (history of actor frames, last action, gait phase) and reproduces the
+env's actor frame (Table I of the paper, `envs/t1.py` `ACTOR_FRAME`) from raw sensor values, without noise.
+"""
+import json
+import zipfile
+
+import numpy as np
+
+FORMAT_VERSION = 1
+# Must equal envs/t1.py ACTOR_FRAME: the export writes the env's layout and `load` refuses any other.
+ACTOR_FRAME = (
+    ("preference", 3), ("command", 3), ("gravity", 3), ("angular_velocity", 3), ("gait_signal", 2),
+    ("gait_frequency", 1), ("joint_pos", 12), ("joint_vel", 12), ("last_action", 12))
+NETWORKS = ("encoder", "actor")  # the deployed networks; decoder and critic stay in the checkpoint
+NORMALIZED = ("actor", "history")  # observation keys whose normalizer is exported
+PREFERENCE_TOLERANCE = 1e-3  # on w_c + w_f = 2
+ACTIVATIONS = {
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "relu": lambda x: np.maximum(x, 0.0),
+    "swish": lambda x: x / (1.0 + np.exp(-x)),
+    "tanh": np.tanh,
+}
+
+
+def load_arrays(path) -> tuple[dict, dict]:
+  """Reads an export: ({npz key: array}, metadata dict). Raises ValueError for anything but a valid export.
+
+  Keys: `<network>/hidden_<i>/{kernel,bias}` for the encoder and actor, `normalizer/<key>/{mean,std}` for
+  the actor and history observations, and `metadata` (a JSON string, see export.py).
+  """
+  try:
+    with np.load(path, allow_pickle=False) as npz:
+      arrays = {k: npz[k] for k in npz.files}
+  except FileNotFoundError:
+    raise FileNotFoundError(f"No exported policy at {path}") from None
+  except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
+    raise ValueError(f"{path} is not a readable .npz policy export ({type(e).__name__}: {e})") from None
+  if "metadata" not in arrays:
+    raise ValueError(f"{path} has no 'metadata' entry: not an mjx_morl policy export")
+  try:
+    metadata = json.loads(str(arrays.pop("metadata")))
+  except json.JSONDecodeError as e:
+    raise ValueError(f"{path}: metadata is not valid JSON ({e})") from None
+  if metadata.get("format_version") != FORMAT_VERSION:
+    raise ValueError(f"{path}: export format version {metadata.get('format_version')!r}, this module reads "
+                     f"version {FORMAT_VERSION}; re-export the policy")
+  _check_arrays(path, arrays, metadata)
+  return arrays, metadata
+
+
+def _check_arrays(path, arrays, metadata):
+  expected = {f"normalizer/{k}/{s}" for k in NORMALIZED for s in ("mean", "std")}
+  for name in NETWORKS:
+    expected |= {f"{name}/hidden_{i}/{p}" for i in range(len(metadata["layer_sizes"][name]) - 1)
+                 for p in ("kernel", "bias")}
+  missing = sorted(expected - set(arrays))
+  if missing:
+    raise ValueError(f"{path} lacks the arrays {missing}")
+  bad = sorted(k for k in expected if not np.all(np.isfinite(arrays[k])))
+  if bad:
+    raise ValueError(f"{path} holds non-finite values in {bad}")
+  if [list(x) for x in ACTOR_FRAME] != metadata["actor_frame"]:
+    raise ValueError(f"{path} was exported for the actor frame {metadata['actor_frame']}; this module builds "
+                     f"{[list(x) for x in ACTOR_FRAME]}")
+
+
+def _layers(arrays, name, n_layers):
+  return [(arrays[f"{name}/hidden_{i}/kernel"].astype(np.float64), arrays[f"{name}/hidden_{i}/bias"].astype(np.float64))
+          for i in range(n_layers)]
+
+
+def mlp(layers, activation, x):
+  """Brax's MLP: dense layers with the activation on all but the last."""
+  for i, (kernel, bias) in enumerate(layers):
+    x = x @ kernel + bias
+    if i < len(layers) - 1:
+      x = activation(x)
+  return x
+
+
+class NumpyPolicy:
+  """Encoder + actor of an exported policy, with the history, last action and gait clock of a deploy loop.
+
+  `act(joint_pos, joint_vel, gyro, gravity, command, preference)` returns joint position targets for the PD law
+  tau = clip(kp (targets - q) - kd qdot, -torque_limit, torque_limit), applied at the physics rate. Every joint
+  array is in the order of `joint_names`.
+  """
+
+  def __init__(self, arrays: dict, metadata: dict):
+    self.metadata = metadata
+    sizes = metadata["layer_sizes"]
+    self._encoder = _layers(arrays, "encoder", len(sizes["encoder"]) - 1)
+    self._actor = _layers(arrays, "actor", len(sizes["actor"]) - 1)
+    self._activation = ACTIVATIONS[metadata["activation"]]
+    self._normalizer = {k: (arrays[f"normalizer/{k}/mean"].astype(np.float64),
+                            arrays[f"normalizer/{k}/std"].astype(np.float64)) for k in NORMALIZED}
+    self.joint_names = tuple(metadata["joint_names"])
+    self.kp, self.kd, self.torque_limit, self.default_joint_pos = (
+        np.asarray(metadata[k], np.float64) for k in ("kp", "kd", "torque_limit", "default_joint_pos"))
+    self.control_dt, self.sim_dt = metadata["control_dt"], metadata["sim_dt"]
+    self.force_to_velocity, self.torque_to_yaw_rate = metadata["force_to_velocity"], metadata["torque_to_yaw_rate"]
+    self.gait_frequency = metadata["gait_frequency"]
+    self.history_length = metadata["history_length"]
+    self._action_scale, self._action_clip = metadata["action_scale"], metadata["action_clip"]
+    self.reset()
+
+  @classmethod
+  def load(cls, path) -> "NumpyPolicy":
+    return cls(*load_arrays(path))
+
+  def reset(self) -> None:
+    """A new episode: empty history, zero last action, gait phase 0."""
+    self._history = None  # [T, 51] once the first frame is seen
+    self._last_action = np.zeros(len(self.joint_names))
+    self._phase = 0.0
+
+  def act(self, joint_pos, joint_vel, gyro, gravity, command, preference) -> np.ndarray:
+    """One policy step: joint position targets [12] (rad).
+
+    Args:
+      joint_pos, joint_vel: [12] measured q (rad) and qdot (rad/s).
+      gyro: [3] base angular velocity, base frame (rad/s).
+      gravity: [3] projected gravity, base frame (unit vector; (0, 0, -1) upright).
+      command: [3] (v_x, v_y, w_z) in the heading frame (m/s, rad/s). Any non-zero entry walks at the default
+        gait frequency; all zeros stands (gait frequency 0), as the env's `set_conditions` does.
+      preference: [3] (w_c, w_f, w_r) with w_c >= 0, w_f >= 0, w_c + w_f = 2 (within 1e-3) and w_r >= 0.
+        A changed command or preference holds for the whole history, as after the env's `set_conditions`.
+
+    Raises:
+      ValueError: an input of the wrong shape, a non-finite value, or a preference off that simplex.
+    """
+    n = len(self.joint_names)
+    inputs = _checked(dict(joint_pos=(joint_pos, n), joint_vel=(joint_vel, n), gyro=(gyro, 3),
+                           gravity=(gravity, 3), command=(command, 3), preference=(preference, 3)))
+    _check_preference(inputs["preference"])
+    frequency = self.gait_frequency if np.any(inputs["command"] != 0) else 0.0
+    frame = self._frame(inputs, frequency)
+    if self._history is None:
+      self._history = np.tile(frame, (self.history_length, 1))
+    else:
+      self._history = np.concatenate([self._history[1:], frame[None]])
+      self._history[:, :6] = frame[:6]
+    action = np.clip(self._action(frame, self._history.reshape(-1)), -self._action_clip, self._action_clip)
+    self._last_action = action
+    # The env advances the clock after the action and before the next frame.
+    self._phase = np.mod(self._phase + self.control_dt * frequency, 1.0)
+    return self.default_joint_pos + self._action_scale * action
+
+  def _frame(self, inputs, frequency) -> np.ndarray:
+    angle = 2 * np.pi * self._phase
+    values = dict(
+        preference=inputs["preference"], command=inputs["command"], gravity=inputs["gravity"],
+        angular_velocity=inputs["gyro"], gait_signal=np.array([np.cos(angle), np.sin(angle)]) * (frequency > 0),
+        gait_frequency=np.array([frequency]), joint_pos=inputs["joint_pos"] - self.default_joint_pos,
+        joint_vel=inputs["joint_vel"], last_action=self._last_action)
+    return np.concatenate([values[name] for name, _ in ACTOR_FRAME])
+
+  def _action(self, frame, history) -> np.ndarray:
+    normalize = lambda x, key: (x - self._normalizer[key][0]) / self._normalizer[key][1]
+    actor_obs = normalize(frame, "actor")
+    latent = mlp(self._encoder, self._activation, normalize(history, "history"))
+    return mlp(self._actor, self._activation, np.concatenate([actor_obs, latent]))
+
+
+def _checked(inputs: dict) -> dict:
+  out = {}
+  for name, (value, size) in inputs.items():
+    x = np.asarray(value, np.float64)
+    if x.shape != (size,):
+      raise ValueError(f"{name} must have shape ({size},), got {x.shape}")
+    if not np.all(np.isfinite(x)):
+      raise ValueError(f"{name} holds non-finite values: {x}")
+    out[name] = x
+  return out
+
+
+def _check_preference(w: np.ndarray) -> None:
+  w_c, w_f, w_r = w
+  if min(w_c, w_f, w_r) < 0 or abs(w_c + w_f - 2.0) > PREFERENCE_TOLERANCE:
+    raise ValueError(f"preference (w_c, w_f, w_r) = {tuple(w)} is off the simplex: need w_c, w_f, w_r >= 0 and "
+                     f"w_c + w_f = 2 (within {PREFERENCE_TOLERANCE})")

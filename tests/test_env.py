@@ -1,0 +1,137 @@
+"""The T1 MJX environment: observation layout, physics of the home pose and of a pull, determinism, NaN reset,
+config errors. Compiled functions come from session fixtures (conftest.py)."""
+import copy
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from configs import t1 as t1_config
+from mjx_morl import robot
+from mjx_morl.envs import t1
+
+N = 4
+
+
+@pytest.fixture(scope="module")
+def eval_fns(eval_env):
+  return jax.jit(jax.vmap(eval_env.reset)), jax.jit(jax.vmap(eval_env.step)), jax.jit(
+      jax.vmap(eval_env.set_conditions))
+
+
+def _rollout(step_fn, state, steps, action=None):
+  action = jnp.zeros((state.reward.shape[0], 12)) if action is None else action
+  for _ in range(steps):
+    state = step_fn(state, action)
+  return state
+
+
+def test_observation_shapes_and_order(env, reset_fn, smoke_config):
+  state = reset_fn(jax.random.split(jax.random.PRNGKey(0), N))
+  T = smoke_config.env.history_length
+  assert state.obs["actor"].shape == (N, 51) and t1.ACTOR_SIZE == 51
+  assert state.obs["history"].shape == (N, T * 51)
+  assert state.obs["privileged"].shape == (N, 14) and t1.PRIVILEGED_SIZE == 14
+  assert [name for name, _ in t1.ACTOR_FRAME] == [
+      "preference", "command", "gravity", "angular_velocity", "gait_signal", "gait_frequency", "joint_pos",
+      "joint_vel", "last_action"]
+  assert [name for name, _ in t1.PRIVILEGED] == ["com_offset", "mass_offset", "linear_velocity", "height", "force",
+                                                 "torque"]
+  a, s = state.obs["actor"], t1.ACTOR_SLICES
+  np.testing.assert_allclose(a[:, s["preference"]], state.info.preference)
+  np.testing.assert_allclose(a[:, s["command"]], state.info.command)
+  np.testing.assert_allclose(a[:, s["gait_frequency"]][:, 0], state.info.gait_frequency)
+  np.testing.assert_allclose(a[:, s["gravity"]], np.tile([0, 0, -1.0], (N, 1)), atol=0.05)  # upright + noise
+  np.testing.assert_allclose(a[:, s["last_action"]], 0.0)
+  # The history holds the newest frame last.
+  np.testing.assert_allclose(state.obs["history"][:, -51:], a)
+  p, ps = state.obs["privileged"], t1.PRIVILEGED_SLICES
+  np.testing.assert_allclose(p[:, ps["com_offset"]], state.info.domain.trunk_com_offset)
+  np.testing.assert_allclose(p[:, ps["torque"]], state.info.wrench.torque)
+  np.testing.assert_allclose(np.linalg.norm(p[:, ps["force"]], axis=1), np.linalg.norm(state.info.wrench.force, axis=1),
+                             rtol=1e-5)
+
+
+def test_home_pose_settles_on_the_feet(eval_env, eval_fns):
+  reset, step, _ = eval_fns
+  state = _rollout(step, reset(jax.random.split(jax.random.PRNGKey(1), N)), 10)  # 0.2 s, zero action
+  home_height = eval_env.mj_model.key("home").qpos[2]
+  np.testing.assert_allclose(state.data.qpos[:, 2], home_height, atol=0.02)
+  contact = state.data._impl.contact  # pylint: disable=protected-access
+  spheres = np.asarray(eval_env._foot_spheres).ravel()  # pylint: disable=protected-access
+  for i in range(N):
+    touching = {int(g) for (g1, g2), d in zip(np.asarray(contact.geom[i]), np.asarray(contact.dist[i]))
+                for g in (g1, g2) if d < 0.005}
+    assert set(spheres) <= touching, f"env {i}: foot spheres {set(spheres) - touching} not on the floor"
+  assert float(state.done.max()) == 0.0
+
+
+def test_a_40N_pull_moves_the_robot_along_the_force(eval_fns):
+  reset, step, set_conditions = eval_fns
+  state = reset(jax.random.split(jax.random.PRNGKey(2), 2))
+  direction = np.array([[0.0, -1.0], [np.sqrt(0.5), np.sqrt(0.5)]])
+  state = set_conditions(state, force=jnp.asarray(40.0 * direction))
+  start = np.asarray(state.data.qpos[:, :2])
+  state = _rollout(step, state, 15)
+  moved = np.asarray(state.data.qpos[:, :2]) - start
+  assert np.all(np.linalg.norm(moved, axis=1) > 0.03), moved
+  cosine = np.sum(moved * direction, axis=1) / np.linalg.norm(moved, axis=1)
+  assert np.all(cosine > 0.9), (moved, cosine)
+
+
+def test_same_seed_same_trajectory(reset_fn, step_fn):
+  keys = jax.random.split(jax.random.PRNGKey(3), N)
+  action = 0.3 * jax.random.normal(jax.random.PRNGKey(4), (N, 12))
+  runs = [_rollout(step_fn, reset_fn(keys), 5, action) for _ in range(2)]
+  for a, b in zip(jax.tree.leaves(runs[0]), jax.tree.leaves(runs[1])):
+    np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+  other = _rollout(step_fn, reset_fn(jax.random.split(jax.random.PRNGKey(5), N)), 5, action)
+  assert not np.allclose(other.data.qpos, runs[0].data.qpos)
+
+
+def test_nan_state_is_reset_and_counted(env, reset_fn, step_fn):
+  state = reset_fn(jax.random.split(jax.random.PRNGKey(6), N))
+  state = step_fn(state, jnp.zeros((N, 12)))
+  qvel = state.data.qvel.at[1].set(jnp.nan)
+  state = step_fn(state.replace(data=state.data.replace(qvel=qvel)), jnp.zeros((N, 12)))
+  np.testing.assert_array_equal(state.metrics["env/nan"], [0, 1, 0, 0])
+  np.testing.assert_array_equal(state.done, [0, 1, 0, 0])
+  assert np.all(np.isfinite(state.reward)) and all(np.all(np.isfinite(v)) for v in state.obs.values())
+  reset = jax.jit(jax.vmap(env.auto_reset))(state)
+  np.testing.assert_array_equal(reset.info.step, [2, 0, 2, 2])
+  assert np.all(np.isfinite(reset.data.qvel))
+  np.testing.assert_allclose(reset.data.qpos[1, 2], env.mj_model.key("home").qpos[2], atol=0.1)
+
+
+def _config():
+  return copy.deepcopy(t1_config.get_config())
+
+
+@pytest.mark.parametrize("edit,message", [
+    (lambda c: c.reward.update(dict(tracking_sigma=-0.25)), "tracking_sigma"),
+    (lambda c: c.env.update(dict(mode="pareto")), "env.mode"),
+    (lambda c: c.env.update(dict(joint_names=t1_config.LEG_JOINTS[::-1])), "joint_names"),
+    (lambda c: c.env.update(dict(terrain="ice")), "env.terrain"),
+    (lambda c: c.env.update(dict(ctrl_dt=0.015)), "ctrl_dt"),
+    (lambda c: c.reward.scales.update(dict(survival=0.0)) or c.reward.update(dict(
+        scales=dict(c.reward.scales, feet_flap=1.0))), "feet_flap"),
+])
+def test_bad_config_values_raise_clear_errors(edit, message):
+  c = _config()
+  c.unlock()
+  edit(c)
+  with pytest.raises(ValueError, match=message):
+    t1.T1Env(c.env, c.reward, c.perturb)
+
+
+def test_curriculum_scene_switches_ground_without_rebuilding():
+  c = _config()
+  c.env.terrain = "curriculum"
+  env = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
+  ground = env._ground  # pylint: disable=protected-access
+  flat = env._randomized_model(t1.perturbations.nominal_domain(env._nominal), jnp.asarray(False))  # pylint: disable=protected-access
+  rough = env._randomized_model(t1.perturbations.nominal_domain(env._nominal), jnp.asarray(True))  # pylint: disable=protected-access
+  assert float(flat.geom_pos[ground[1], 2]) == 0.0 and float(flat.geom_pos[ground[0], 2]) < -0.5
+  assert float(rough.geom_pos[ground[1], 2]) < -0.5 and abs(float(rough.geom_pos[ground[0], 2])) < 0.1
+  assert robot.FLAT_FLOOR == env.mj_model.geom(ground[1]).name

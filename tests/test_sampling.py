@@ -1,0 +1,47 @@
+"""Preference and force sampling follow their distributions (pure functions, many draws)."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_morl import perturbations, preferences
+
+N = 4000
+
+
+def test_morl_preferences_follow_the_paper():
+  w = jax.vmap(lambda k: preferences.sample(k, "morl", (1, 1, 1)))(jax.random.split(jax.random.PRNGKey(0), N))
+  w = np.asarray(w)
+  assert w[:, 0].min() >= 0 and w[:, 0].max() <= 2
+  np.testing.assert_allclose(w[:, 0] + w[:, 1], 2.0, atol=1e-6)
+  assert w[:, 2].min() >= 1 and w[:, 2].max() <= 2
+  np.testing.assert_allclose(w.mean(0), [1.0, 1.0, 1.5], atol=0.05)
+  np.testing.assert_allclose(w[:, 0].std(), 2 / np.sqrt(12), atol=0.03)  # uniform on [0, 2]
+
+
+@pytest.mark.parametrize("mode,expected", [("baseline", (2, 0, 1)), ("sorl", (1, 1, 1)), ("fixed", (0.5, 1.5, 1.0))])
+def test_constant_modes(mode, expected):
+  w = preferences.sample(jax.random.PRNGKey(1), mode, (0.5, 1.5, 1.0))
+  np.testing.assert_allclose(w, expected)
+
+
+def test_unknown_mode_is_refused():
+  with pytest.raises(ValueError, match="env.mode"):
+    preferences.check_mode("pareto", (1, 1, 1))
+
+
+@pytest.mark.parametrize("level,bound", [(0.0, 50.0), (1.0, 20.0)])
+def test_force_range_curriculum_and_release(smoke_config, level, bound):
+  cfg = smoke_config.perturb
+  sample = jax.vmap(lambda k: perturbations.sample_wrench(k, cfg, jnp.asarray(level), 0.02))
+  wrench = sample(jax.random.split(jax.random.PRNGKey(2), N))
+  f = np.asarray(wrench.force)
+  active = np.any(f != 0, axis=1)
+  np.testing.assert_allclose(1 - active.mean(), cfg.no_force_probability, atol=0.03)
+  assert np.abs(f[:, :2]).max() <= bound + 1e-4 and np.all(f[:, 2] == 0)
+  np.testing.assert_allclose(f[active, :2].std(0), bound / np.sqrt(3), rtol=0.06)  # U(-F, F)
+  np.testing.assert_allclose(f[active, :2].mean(0), 0.0, atol=0.05 * bound)
+  t = np.asarray(wrench.timer)
+  assert t.min() >= round(cfg.force_interval_s[0] / 0.02) and t.max() <= round(cfg.force_interval_s[1] / 0.02)
+  tz = np.asarray(wrench.torque)
+  assert np.all(tz[:, :2] == 0) and np.abs(tz[:, 2]).max() <= perturbations.interpolate(cfg.torque_range, level) + 1e-5
