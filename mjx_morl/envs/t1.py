@@ -401,10 +401,10 @@ class T1Env:
     else:
       parts = {k: x for k, (x, _) in parts.items()}
     angle = 2 * jnp.pi * info.gait_phase
-    standing = info.gait_frequency > 0
+    walking = info.gait_frequency > 0
     values = dict(
         preference=info.preference, command=info.command,
-        gait_signal=jnp.array([jnp.cos(angle), jnp.sin(angle)]) * standing,
+        gait_signal=jnp.array([jnp.cos(angle), jnp.sin(angle)]) * walking,
         gait_frequency=info.gait_frequency[None], last_action=info.last_action, **parts)
     return jnp.concatenate([values[name] for name, _ in ACTOR_FRAME])
 
