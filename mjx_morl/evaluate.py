@@ -514,7 +514,11 @@ def robustness(policy: Policy, baseline: Policy | None = None, *, magnitudes=(30
   """
   rows = []
   for role, pol in _policies(policy, baseline).items():
-    named = settings if evaluator(pol.config).fixed_preference is None else {role: None}
+    label = "baseline" if role == "baseline" else pol.name
+    if evaluator(pol.config).fixed_preference is None:
+      named = {k if role == "policy" else f"{label} {k}": v for k, v in settings.items()}
+    else:
+      named = {label: None}
     rows += _run_robustness(pol, role, named, magnitudes, trials, command, duration_s, period_s, impulse_s, seed)
   table = _robustness_table(rows, magnitudes)
   ref = np.array([0.0, -float(np.max(evaluator(policy.config).env.torque_limit))])

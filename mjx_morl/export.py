@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import ml_collections
 import numpy as np
 
+from mjx_morl import config as config_lib
 from mjx_morl import inference, networks, rewards
 from mjx_morl.envs import t1
 
@@ -55,7 +56,7 @@ def metadata(config: ml_collections.ConfigDict, params: networks.PolicyParams) -
       activation=config.network.activation,
       layer_sizes={name: _layer_sizes(getattr(params, name)) for name in inference.NETWORKS},
       actor_frame=[[name, n] for name, n in t1.ACTOR_FRAME],
-      config=json.loads(config.to_json()),
+      config=json.loads(config_lib.to_json(config)),
   )
 
 
@@ -87,16 +88,16 @@ def load_params(path) -> tuple[ml_collections.ConfigDict, networks.PolicyParams]
   and the privileged normalizer as the identity.
   """
   arrays, meta = inference.load_arrays(path)
-  config = ml_collections.ConfigDict(meta["config"])
+  config = config_lib.from_json(json.dumps(meta["config"]))
   obs_size = {"actor": t1.ACTOR_SIZE, "history": t1.ACTOR_SIZE * config.env.history_length,
               "privileged": t1.PRIVILEGED_SIZE}
   action_size = len(config.env.joint_names)
   nets = networks.make_networks(config.network, obs_size, action_size, len(rewards.OBJECTIVES))
   template = networks.init_params(nets, jax.random.PRNGKey(0), obs_size, action_size)
   params = jax.tree.map(jnp.zeros_like, template)
-  normalizer = template.normalizer.replace(
-      mean={**template.normalizer.mean, **{k: jnp.asarray(arrays[f"normalizer/{k}/mean"]) for k in inference.NORMALIZED}},
-      std={**template.normalizer.std, **{k: jnp.asarray(arrays[f"normalizer/{k}/std"]) for k in inference.NORMALIZED}})
+  exported = lambda stat: {k: jnp.asarray(arrays[f"normalizer/{k}/{stat}"]) for k in inference.NORMALIZED}
+  normalizer = template.normalizer.replace(mean={**template.normalizer.mean, **exported("mean")},
+                                           std={**template.normalizer.std, **exported("std")})
   modules = {name: _module_params(arrays, name, getattr(template, name)) for name in inference.NETWORKS}
   return config, params.replace(normalizer=normalizer, **modules)
 

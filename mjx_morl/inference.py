@@ -16,6 +16,10 @@ ACTOR_FRAME = (
     ("gait_frequency", 1), ("joint_pos", 12), ("joint_vel", 12), ("last_action", 12))
 NETWORKS = ("encoder", "actor")  # the deployed networks; decoder and critic stay in the checkpoint
 NORMALIZED = ("actor", "history")  # observation keys whose normalizer is exported
+METADATA_KEYS = (
+    "joint_names", "kp", "kd", "torque_limit", "default_joint_pos", "control_dt", "sim_dt", "action_scale",
+    "action_clip", "history_length", "gait_frequency", "force_to_velocity", "torque_to_yaw_rate", "activation",
+    "layer_sizes", "actor_frame", "terminate_height", "command_range")
 PREFERENCE_TOLERANCE = 1e-3  # on w_c + w_f = 2
 ACTIVATIONS = {
     "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
@@ -47,6 +51,11 @@ def load_arrays(path) -> tuple[dict, dict]:
   if metadata.get("format_version") != FORMAT_VERSION:
     raise ValueError(f"{path}: export format version {metadata.get('format_version')!r}, this module reads "
                      f"version {FORMAT_VERSION}; re-export the policy")
+  missing = [k for k in METADATA_KEYS if k not in metadata]
+  if missing:
+    raise ValueError(f"{path}: metadata lacks {missing}")
+  if metadata["activation"] not in ACTIVATIONS:
+    raise ValueError(f"{path}: unknown activation {metadata['activation']!r}; known: {sorted(ACTIVATIONS)}")
   _check_arrays(path, arrays, metadata)
   return arrays, metadata
 

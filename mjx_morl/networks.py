@@ -64,7 +64,7 @@ def init_params(nets: Networks, rng: jax.Array, observation_size: dict, action_s
       encoder=nets.encoder.init(keys[0], zeros(observation_size["history"])),
       decoder=nets.decoder.init(keys[1], zeros(nets.latent_size)),
       actor=nets.actor.init(keys[2], zeros(observation_size["actor"] + nets.latent_size)),
-      log_std=jnp.full((action_size,), nets.init_log_std),
+      log_std=jnp.full((action_size,), nets.init_log_std, jnp.float32),
       critic=nets.critic.init(keys[3], zeros(observation_size["actor"] + observation_size["privileged"])),
   )
 

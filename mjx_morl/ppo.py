@@ -189,6 +189,7 @@ def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh |
     k_params, k_env, k_state = jax.random.split(rng, 3)
     params = networks.init_params(nets, k_params, env.observation_size, env.action_size)
     env_state = jax.vmap(env.reset)(jax.random.split(k_env, config.num_envs), jnp.zeros(config.num_envs))
+    params = jax.tree.map(_strong, params)  # a weakly typed leaf would make the 2nd call recompile
     return TrainState(params=params, opt_state=optimizer.init(_trainable(params)), env_state=env_state,
                       rng=k_state, env_steps=brax_types.UInt64(hi=0, lo=0), iteration=jnp.zeros((), jnp.int32),
                       learning_rate=jnp.asarray(p.learning_rate, jnp.float32), curriculum=jnp.zeros(()))
@@ -286,6 +287,10 @@ def rollout_metrics(data: Transition, dt: float, returns: jax.Array) -> dict:
   metrics["reward/total"] = jnp.mean(rewards.scalarize(data.reward, data.preference, dt))
   metrics["train/explained_variance"] = 1.0 - jnp.var(returns - data.value) / (jnp.var(returns) + 1e-8)
   return metrics
+
+
+def _strong(x):
+  return jnp.asarray(x, dtype=jnp.result_type(x))
 
 
 def _to_float(x: brax_types.UInt64) -> jax.Array:

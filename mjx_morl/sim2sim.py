@@ -23,12 +23,12 @@ from mjx_morl import robot
 from mjx_morl.inference import NumpyPolicy
 
 GL_BACKENDS = ("egl", "osmesa")  # headless OpenGL, tried in this order unless MUJOCO_GL names one
-ARROW_SCALE = 0.8  # m of arrow per m/s
+ARROW_SCALE = 1.5  # m of arrow per m/s
 ARROW_HEIGHT = 0.6  # m above the trunk origin, clear of the head
 ARROW_COLORS = {"command": (0.1, 0.3, 1.0, 1.0), "force": (1.0, 0.1, 0.1, 1.0), "velocity": (1.0, 0.85, 0.0, 1.0)}
 
 
-class Robot:
+class RobotIndices:
   """Indices of the policy's joints and the trunk in a MuJoCo model."""
 
   def __init__(self, model: mujoco.MjModel, joint_names):
@@ -44,14 +44,14 @@ class Robot:
     self.floor_group[model.geom_group[floor]] = 1
 
 
-def sensors(data: mujoco.MjData, ids: Robot) -> dict:
+def sensors(data: mujoco.MjData, ids: RobotIndices) -> dict:
   """The policy's inputs, noiseless: joint encoders, trunk gyro (body frame) and projected gravity."""
   rot = data.xmat[ids.trunk].reshape(3, 3)
   return dict(joint_pos=data.qpos[ids.qpos], joint_vel=data.qvel[ids.qvel], gyro=data.qvel[ids.angular_velocity].copy(),
               gravity=rot.T @ np.array([0.0, 0.0, -1.0]))
 
 
-def heading_velocity(data: mujoco.MjData, ids: Robot) -> tuple[np.ndarray, np.ndarray]:
+def heading_velocity(data: mujoco.MjData, ids: RobotIndices) -> tuple[np.ndarray, np.ndarray]:
   """((v_x, v_y, w_z) of the trunk in the heading frame, world-to-heading rotation [3, 3]), as the env measures."""
   rot = data.xmat[ids.trunk].reshape(3, 3)
   yaw = np.arctan2(rot[1, 0], rot[0, 0])
@@ -62,7 +62,7 @@ def heading_velocity(data: mujoco.MjData, ids: Robot) -> tuple[np.ndarray, np.nd
   return np.array([planar[0], planar[1], yaw_rate]), to_heading
 
 
-def trunk_height(model, data, ids: Robot) -> float:
+def trunk_height(model, data, ids: RobotIndices) -> float:
   """Height of the trunk origin above the ground below it (a ray against the floor geom only)."""
   geom = np.zeros(1, np.int32)
   origin = data.xpos[ids.trunk]
@@ -76,7 +76,7 @@ def pd_torque(policy: NumpyPolicy, targets, joint_pos, joint_vel) -> np.ndarray:
   return np.clip(tau, -policy.torque_limit, policy.torque_limit)
 
 
-def make_world(policy: NumpyPolicy, terrain: str) -> tuple[mujoco.MjModel, mujoco.MjData, Robot]:
+def make_world(policy: NumpyPolicy, terrain: str) -> tuple[mujoco.MjModel, mujoco.MjData, RobotIndices]:
   """The scene at the policy's physics rate, the robot in its home keyframe."""
   if terrain not in robot.SCENES:
     raise ValueError(f"terrain must be one of {tuple(robot.SCENES)}, got {terrain!r}")
@@ -85,10 +85,10 @@ def make_world(policy: NumpyPolicy, terrain: str) -> tuple[mujoco.MjModel, mujoc
   data = mujoco.MjData(model)
   mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
   mujoco.mj_forward(model, data)
-  return model, data, Robot(model, policy.joint_names)
+  return model, data, RobotIndices(model, policy.joint_names)
 
 
-def control_step(model, data, ids: Robot, policy: NumpyPolicy, command, preference) -> None:
+def control_step(model, data, ids: RobotIndices, policy: NumpyPolicy, command, preference) -> None:
   """One policy step: act on the current sensors, then hold the targets for control_dt of PD + physics."""
   targets = policy.act(**sensors(data, ids), command=command, preference=preference)
   for _ in range(int(round(policy.control_dt / policy.sim_dt))):
@@ -196,7 +196,7 @@ def gl_backend() -> str | None:
 class Recorder:
   """Offscreen frames from a camera tracking the trunk, with arrow geoms added to the scene, into an mp4."""
 
-  def __init__(self, model, ids: Robot, path, size, fps, control_dt, backend):
+  def __init__(self, model, ids: RobotIndices, path, size, fps, control_dt, backend):
     import imageio  # pylint: disable=import-outside-toplevel  (only videos need ffmpeg)
     width, height = size
     if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
@@ -212,7 +212,7 @@ class Recorder:
     self._camera = mujoco.MjvCamera()
     self._camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     self._camera.trackbodyid = ids.trunk
-    self._camera.distance, self._camera.azimuth, self._camera.elevation = 3.5, 120.0, -25.0
+    self._camera.distance, self._camera.azimuth, self._camera.elevation = 3.0, 135.0, -30.0
     self._every = max(1, int(round(1.0 / (fps * control_dt))))
     self._writer = imageio.get_writer(path, fps=1.0 / (self._every * control_dt), macro_block_size=2)
 
@@ -246,7 +246,7 @@ def _recorder(model, ids, path, size, fps, control_dt):
   return Recorder(model, ids, path, size, fps, control_dt, backend)
 
 
-def _arrows(data, ids: Robot, to_heading, command, force_velocity):
+def _arrows(data, ids: RobotIndices, to_heading, command, force_velocity):
   """(start, end, rgba) in the world, like the paper's Fig. 1: command, force (as k F) and trunk velocity."""
   start = data.xpos[ids.trunk] + np.array([0.0, 0.0, ARROW_HEIGHT])
   to_world = to_heading.T
@@ -262,7 +262,7 @@ def _add_arrow(scene: mujoco.MjvScene, start, end, rgba) -> None:
   geom = scene.geoms[scene.ngeom]
   mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
                       np.asarray(rgba, np.float32))
-  mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.025, np.asarray(start, np.float64),
+  mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.03, np.asarray(start, np.float64),
                        np.asarray(end, np.float64))
   scene.ngeom += 1
 

@@ -1,9 +1,17 @@
 """Session-wide fixtures: one smoke config and one env, so compiled functions are shared across tests."""
+import os
+import tempfile
+
 import jax
 import pytest
 
 from configs import smoke
 from mjx_morl.envs.t1 import T1Env
+
+# Identical computations compiled by different tests (and subprocesses, which inherit the variable)
+# are compiled once: MJX compiles take 15-30 s on the CI's CPU.
+CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="mjx_morl_jax_cache_"))
+jax.config.update("jax_compilation_cache_dir", CACHE)
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,119 @@
+"""The MuJoCo viewer with an exported policy walking in real time: the human-guidance scenario.
+
+  python -m mjx_morl.play --policy=FILE.npz [--preference=wc,wf,wr] [--terrain=flat|rough]
+
+Pull the robot with the viewer's mouse perturbation (double-click the trunk, then ctrl + right-drag): the
+passive viewer writes that force into `xfrc_applied` at every `sync`. The keyboard changes the command and the
+preference (see KEY_BINDINGS); when the robot falls it is put back in its home pose.
+"""
+import argparse
+import time
+from typing import NamedTuple
+
+import mujoco
+import mujoco.viewer
+import numpy as np
+
+from mjx_morl import sim2sim
+from mjx_morl.inference import NumpyPolicy
+
+# GLFW key codes, as the viewer's key_callback receives them.
+KEYS = dict(up=265, down=264, left=263, right=262, w=ord("W"), s=ord("S"), a=ord("A"), d=ord("D"),
+            q=ord("Q"), e=ord("E"), plus=ord("="), minus=ord("-"), keypad_plus=334, keypad_minus=333,
+            space=ord(" "))
+LINEAR_STEP, YAW_STEP, PREFERENCE_STEP = 0.1, 0.2, 0.25  # m/s, rad/s, w_c per key press
+KEY_BINDINGS = """Keys (the viewer window must have focus):
+  up / W, down / S      v_x  +/- 0.1 m/s
+  left / A, right / D   v_y  +/- 0.1 m/s (left is +)
+  Q / E                 w_z  +/- 0.2 rad/s (Q turns left)
+  + (=) / -             w_c  +/- 0.25 (w_f = 2 - w_c): towards tracking / towards compliance
+  space                 stop (command 0)
+  mouse                 double-click the trunk, ctrl + right-drag to pull it (ctrl + left-drag: twist)
+(W, S, A, D, Q, E also toggle viewer render flags; the arrow keys do not.)"""
+
+
+class Controls(NamedTuple):
+  command: tuple  # (v_x, v_y, w_z), heading frame
+  preference: tuple  # (w_c, w_f, w_r), w_c + w_f = 2
+
+
+# key -> (index into the command, step)
+_COMMAND_KEYS = {
+    "up": (0, LINEAR_STEP), "w": (0, LINEAR_STEP), "down": (0, -LINEAR_STEP), "s": (0, -LINEAR_STEP),
+    "left": (1, LINEAR_STEP), "a": (1, LINEAR_STEP), "right": (1, -LINEAR_STEP), "d": (1, -LINEAR_STEP),
+    "q": (2, YAW_STEP), "e": (2, -YAW_STEP)}
+_PREFERENCE_KEYS = {"plus": PREFERENCE_STEP, "keypad_plus": PREFERENCE_STEP, "minus": -PREFERENCE_STEP,
+                    "keypad_minus": -PREFERENCE_STEP}
+
+
+def apply_key(controls: Controls, keycode: int, command_range: dict) -> Controls:
+  """The controls after one key press; unbound keys change nothing.
+
+  Args:
+    controls: current command and preference.
+    keycode: GLFW key code.
+    command_range: {'v_x': (lo, hi), 'v_y': ..., 'w_z': ...} bounds of the command (the training ranges).
+  """
+  names = {code: name for name, code in KEYS.items()}
+  key = names.get(keycode)
+  if key == "space":
+    return controls._replace(command=(0.0, 0.0, 0.0))
+  if key in _COMMAND_KEYS:
+    index, step = _COMMAND_KEYS[key]
+    lo, hi = command_range[("v_x", "v_y", "w_z")[index]]
+    command = list(controls.command)
+    command[index] = float(np.clip(round(command[index] + step, 6), lo, hi))
+    return controls._replace(command=tuple(command))
+  if key in _PREFERENCE_KEYS:
+    w_c = float(np.clip(controls.preference[0] + _PREFERENCE_KEYS[key], 0.0, 2.0))
+    return controls._replace(preference=(w_c, 2.0 - w_c, controls.preference[2]))
+  return controls
+
+
+def describe(controls: Controls) -> str:
+  (v_x, v_y, w_z), (w_c, w_f, w_r) = controls
+  return (f"command (v_x {v_x:+.2f}, v_y {v_y:+.2f}, w_z {w_z:+.2f})  "
+          f"preference (w_c {w_c:.2f}, w_f {w_f:.2f}, w_r {w_r:.2f})")
+
+
+def play(policy: NumpyPolicy, preference, terrain: str) -> None:
+  """Runs until the viewer window closes."""
+  model, data, ids = sim2sim.make_world(policy, terrain)
+  command_range = policy.metadata["command_range"]
+  state = {"controls": Controls(command=(0.0, 0.0, 0.0), preference=tuple(preference))}
+
+  def on_key(keycode):  # the viewer's thread; one assignment, read once per control step
+    controls = apply_key(state["controls"], keycode, command_range)
+    if controls != state["controls"]:
+      state["controls"] = controls
+      print(describe(controls))
+
+  print(KEY_BINDINGS)
+  print(describe(state["controls"]))
+  policy.reset()
+  with mujoco.viewer.launch_passive(model, data, key_callback=on_key) as viewer:
+    while viewer.is_running():
+      start = time.perf_counter()
+      controls = state["controls"]
+      with viewer.lock():
+        sim2sim.control_step(model, data, ids, policy, np.asarray(controls.command), np.asarray(controls.preference))
+        if sim2sim.trunk_height(model, data, ids) < policy.metadata["terminate_height"]:
+          print("fell: back to the home pose")
+          mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+          mujoco.mj_forward(model, data)
+          policy.reset()
+      viewer.sync()  # also applies the mouse perturbation to xfrc_applied for the next control step
+      time.sleep(max(0.0, policy.control_dt - (time.perf_counter() - start)))
+
+
+def main(argv=None):
+  parser = argparse.ArgumentParser(prog="python -m mjx_morl.play", description=__doc__.splitlines()[0])
+  parser.add_argument("--policy", required=True, help="exported policy (.npz from mjx_morl.export)")
+  parser.add_argument("--preference", type=sim2sim.floats(3), default=(1.0, 1.0, 1.0), help="initial w_c,w_f,w_r")
+  parser.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+  args = parser.parse_args(argv)
+  play(NumpyPolicy.load(args.policy), args.preference, args.terrain)
+
+
+if __name__ == "__main__":
+  main()

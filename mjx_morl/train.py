@@ -1,0 +1,191 @@
+"""The training CLI: `python -m mjx_morl.train --config=configs/t1.py --workdir=DIR [--config.x=y ...]`.
+
+Host loop only: each call runs `run.steps_per_call` compiled train steps (ppo.jit_steps), then this module
+logs (tqdm, DIR/metrics.jsonl, TensorBoard in DIR/tb) and checkpoints (DIR/checkpoints/<train step>).
+Running the same command again resumes from the latest checkpoint; Ctrl-C / SIGTERM saves one first.
+"""
+import json
+import os
+import signal
+import sys
+import time
+from typing import Callable, NamedTuple
+
+import jax
+import numpy as np
+import tensorboardX
+import tqdm
+from absl import app, flags, logging
+from ml_collections import config_flags
+
+from mjx_morl import checkpoint, networks, ppo
+from mjx_morl import config as config_lib
+from mjx_morl.envs import t1
+
+LOSS_KEYS = ("loss/total", "loss/policy", "loss/value", "loss/reconstruction")
+
+
+class Diverged(RuntimeError):
+  """A non-finite loss: the run stops and keeps the last good checkpoint."""
+
+
+class Setup(NamedTuple):
+  """What a run compiles once; `run` builds it, tests may build it once and pass it to several runs."""
+  env: t1.T1Env
+  nets: networks.Networks
+  init_fn: Callable  # rng -> TrainState (sharded)
+  call: Callable  # TrainState -> (TrainState, metrics [steps_per_call]), state donated
+  sharding: ppo.TrainState
+  template: ppo.TrainState  # abstract shapes of the state
+
+
+def setup(cfg, mesh=None) -> Setup:
+  mesh = ppo.make_mesh() if mesh is None else mesh
+  env = t1.T1Env(cfg.env, cfg.reward, cfg.perturb)
+  nets = networks.make_networks(cfg.network, env.observation_size, env.action_size, env.num_objectives)
+  init_fn, train_step = ppo.make_train_step(cfg, env, nets, mesh)
+  template = jax.eval_shape(init_fn, jax.random.PRNGKey(0))
+  sharding = ppo.state_sharding(template, mesh)
+  return Setup(env, nets, init_fn, ppo.jit_steps(train_step, sharding, cfg.run.steps_per_call), sharding, template)
+
+
+def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None = None, log=print):
+  """Trains until `num_timesteps` (or `max_calls` calls), resuming from WORKDIR's latest checkpoint.
+
+  Returns the final TrainState. Raises ValueError for a bad or incompatible config, Diverged on a NaN loss.
+  """
+  workdir = os.path.abspath(workdir)
+  sizes = config_lib.derived_sizes(cfg, jax.device_count())
+  log(f"devices: {jax.devices()}")
+  log(f"sizes: {sizes}")
+  resume_step = checkpoint.latest_step(workdir)
+  if resume_step is not None:  # refuse before compiling anything
+    config_lib.check_resumable(checkpoint.load_config(workdir, resume_step), cfg)
+  built = setup(cfg) if built is None else built
+  if resume_step is None:
+    state = built.init_fn(jax.random.PRNGKey(cfg.seed))
+  else:
+    state, _ = checkpoint.restore(workdir, built.template, built.sharding, resume_step)
+    log(f"resumed from checkpoint {resume_step} ({int(state.env_steps)} env steps)")
+  os.makedirs(workdir, exist_ok=True)
+  with open(os.path.join(workdir, "config.json"), "w") as f:
+    f.write(config_lib.to_json(cfg))
+  metrics_path = os.path.join(workdir, "metrics.jsonl")
+  _truncate_metrics(metrics_path, int(state.env_steps))
+  return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log)
+
+
+def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log):
+  saved = int(state.iteration) if checkpoint.latest_step(workdir) is not None else None
+  total = sizes.num_train_steps * sizes.env_steps_per_train_step
+  writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
+  bar = tqdm.tqdm(total=total, initial=min(int(state.env_steps), total), unit="step", unit_scale=True,
+                  dynamic_ncols=True)
+  previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+  calls = 0
+  try:
+    while int(state.iteration) < sizes.num_train_steps and (max_calls is None or calls < max_calls):
+      start = time.perf_counter()
+      state, metrics = built.call(state)
+      metrics = {k: float(np.mean(v)) for k, v in jax.device_get(metrics).items()}
+      elapsed = time.perf_counter() - start
+      bad = [k for k in LOSS_KEYS if not np.isfinite(metrics[k])]
+      if bad:
+        raise Diverged(f"Non-finite loss ({', '.join(f'{k}={metrics[k]}' for k in bad)}) at train step "
+                       f"{int(state.iteration)}; stopping without saving this state. The last good checkpoint "
+                       f"({saved}) is kept in {checkpoint.directory(workdir)}; lower ppo.learning_rate or "
+                       f"ppo.max_grad_norm and start a new workdir, or resume from it.")
+      calls += 1
+      env_steps = int(state.env_steps)
+      metrics["train/sps"] = cfg.run.steps_per_call * sizes.env_steps_per_train_step / elapsed
+      if calls % cfg.run.log_every == 0:
+        _log_metrics(metrics_path, writer, env_steps, int(state.iteration), metrics)
+      bar.update(min(env_steps, total) - bar.n)
+      bar.set_postfix({"sps": f"{metrics['train/sps']:.3g}", "reward": f"{metrics['reward/total']:.3f}"})
+      if calls % cfg.run.checkpoint_every == 0:
+        saved = checkpoint.save(workdir, state, cfg, cfg.run.keep_checkpoints)
+    if saved != int(state.iteration):
+      saved = checkpoint.save(workdir, state, cfg, cfg.run.keep_checkpoints)
+  except KeyboardInterrupt:
+    if saved != int(state.iteration) and _finite(state.params):
+      saved = checkpoint.save(workdir, state, cfg, cfg.run.keep_checkpoints)
+    log(f"interrupted: checkpoint {saved} saved in {checkpoint.directory(workdir)}; rerun the command to resume")
+    raise
+  finally:
+    signal.signal(signal.SIGTERM, previous)
+    bar.close()
+    writer.close()
+  return state
+
+
+def _raise_interrupt(signum, frame):
+  del signum, frame
+  raise KeyboardInterrupt
+
+
+def _finite(params) -> bool:
+  """False for NaN params, or for a state whose buffers were donated to a call that Ctrl-C cut short."""
+  try:
+    leaves = jax.tree.leaves(jax.device_get(params))
+  except RuntimeError:
+    return False
+  return all(np.all(np.isfinite(x)) for x in leaves if np.issubdtype(np.asarray(x).dtype, np.floating))
+
+
+def _log_metrics(path, writer, env_steps, iteration, metrics):
+  with open(path, "a") as f:
+    f.write(json.dumps({"env_steps": env_steps, "iteration": iteration, **metrics}) + "\n")
+  for k, v in metrics.items():
+    writer.add_scalar(k, v, env_steps)
+  writer.flush()
+
+
+def _truncate_metrics(path, env_steps):
+  """Drops lines written after the checkpoint being resumed, so a resumed metrics.jsonl reads as one run."""
+  if not os.path.exists(path):
+    return
+  with open(path) as f:
+    lines = [line for line in f if line.strip() and json.loads(line)["env_steps"] <= env_steps]
+  with open(path, "w") as f:
+    f.writelines(lines)
+
+
+def _parse_flags(argv):
+  """absl's parser, after naming the valid keys for an unknown `--config.a.b` (config_flags does not)."""
+  path = next((a.split("=", 1)[1] for a in argv[1:] if a.startswith("--config=")), None)
+  if path is not None and os.path.exists(path):
+    try:
+      config_lib.check_override_keys(config_lib.load(path), argv[1:])
+    except ValueError as e:
+      sys.exit(f"FATAL: {e}")
+  return flags.FLAGS(argv)
+
+
+def _define_flags():
+  """Defined only when this module is the program, so that bench.py can import `setup` and define its own."""
+  config_flags.DEFINE_config_file("config", "configs/t1.py", "Config file with get_config().")
+  flags.DEFINE_string("workdir", None, "Run directory: metrics.jsonl, tb/, checkpoints/.", required=True)
+  flags.DEFINE_integer("max_calls", None, "Stop (with a checkpoint) after this many calls, as an interruption "
+                       "would; rerun without it to continue.")
+  flags.DEFINE_string("compilation_cache", os.path.expanduser("~/.cache/mjx_morl/xla"),
+                      "Persistent XLA compilation cache ('' = off); a resumed run skips recompiling.")
+
+
+def main(argv):
+  del argv
+  f = flags.FLAGS
+  logging.set_verbosity(logging.WARNING)  # Orbax logs every file it writes at INFO
+  if f.compilation_cache:
+    jax.config.update("jax_compilation_cache_dir", f.compilation_cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+  try:
+    run(f.config, f.workdir, max_calls=f.max_calls, log=lambda s: tqdm.tqdm.write(s))
+  except (ValueError, checkpoint.CheckpointError, Diverged) as e:
+    sys.exit(f"FATAL: {e}")
+  except KeyboardInterrupt:
+    sys.exit(130)
+
+
+if __name__ == "__main__":
+  _define_flags()
+  app.run(main, flags_parser=_parse_flags)

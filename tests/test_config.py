@@ -1,0 +1,72 @@
+"""Config loading, validation messages, derived sizes, JSON round trip and the resume compatibility check."""
+import os
+
+import pytest
+
+from mjx_morl import config as config_lib
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SMOKE = os.path.join(ROOT, "configs", "smoke.py")
+
+
+def test_load_locks_the_config():
+  cfg = config_lib.load(SMOKE)
+  with pytest.raises(AttributeError):
+    cfg.ppo.learning_rat = 1.0
+  cfg.ppo.learning_rate = 3e-4  # existing keys stay writable
+
+
+def test_unknown_override_key_names_the_valid_keys():
+  cfg = config_lib.load(SMOKE)
+  config_lib.check_override_keys(cfg, ["--config.ppo.learning_rate=1", "--workdir=x", "--config.num_envs=8"])
+  with pytest.raises(ValueError, match="foo") as e:
+    config_lib.check_override_keys(cfg, ["--config.ppo.foo=1"])
+  assert "learning_rate" in str(e.value) and "num_minibatches" in str(e.value)
+  with pytest.raises(ValueError, match="num_envs"):
+    config_lib.check_override_keys(cfg, ["--config.num_env=8"])
+
+
+@pytest.mark.parametrize("changes, devices, expected", [
+    (dict(num_envs=6), 4, "multiple of 4"),
+    (dict(ppo=dict(num_minibatches=3)), 1, "num_minibatches"),
+    (dict(num_envs=4, ppo=dict(unroll_length=2, num_minibatches=4)), 4, "split evenly over 4 devices"),
+    (dict(ppo=dict(lr_schedule="cosine")), 1, "lr_schedule"),
+])
+def test_sizes_that_do_not_divide_say_what_to_change(changes, devices, expected):
+  cfg = config_lib.load(SMOKE)
+  for k, v in changes.items():
+    cfg[k].update(v) if isinstance(v, dict) else setattr(cfg, k, v)
+  with pytest.raises(ValueError, match=expected):
+    config_lib.derived_sizes(cfg, devices)
+
+
+def test_derived_sizes_do_not_mutate_the_config():
+  cfg = config_lib.load(SMOKE)
+  cfg.num_timesteps = 100
+  before = config_lib.to_json(cfg)
+  sizes = config_lib.derived_sizes(cfg, 2)
+  assert config_lib.to_json(cfg) == before
+  assert sizes.env_steps_per_train_step == cfg.num_envs * cfg.ppo.unroll_length == 32
+  assert sizes.num_train_steps == 4  # ceil(100 / 32)
+  assert sizes.envs_per_device == cfg.num_envs // 2
+  assert sizes.minibatch_size == 32 // cfg.ppo.num_minibatches
+
+
+def test_json_round_trip():
+  cfg = config_lib.load(SMOKE)
+  back = config_lib.from_json(config_lib.to_json(cfg))
+  assert config_lib.to_json(back) == config_lib.to_json(cfg)
+  assert back.network.encoder_hidden == tuple(cfg.network.encoder_hidden)
+  assert config_lib.incompatible_keys(cfg, back) == []
+
+
+def test_resume_compatibility():
+  saved, now = config_lib.load(SMOKE), config_lib.load(SMOKE)
+  now.num_timesteps *= 10
+  now.run.checkpoint_every = 7
+  config_lib.check_resumable(saved, now)  # length and host-loop settings may change
+  now.ppo.learning_rate = 1.0
+  now.env.history_length = 5
+  assert config_lib.incompatible_keys(saved, now) == ["env.history_length", "ppo.learning_rate"]
+  with pytest.raises(ValueError, match="env.history_length.*ppo.learning_rate"):
+    config_lib.check_resumable(saved, now)

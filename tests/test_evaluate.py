@@ -1,0 +1,153 @@
+"""Evaluation protocols on a fresh smoke policy: tiny batches and 0.3 s trials, one shared compiled rollout.
+
+Every protocol below runs 15 steps with at most 8 envs, so all of them (and the baseline runs) reuse one compiled
+rollout (the batch is padded to evaluate.BATCH_MULTIPLE).
+"""
+import csv
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_morl import evaluate
+
+SHORT = dict(duration_s=0.3, steady_s=0.2)
+
+
+@pytest.fixture(scope="module")
+def policy(smoke_config):
+  return evaluate.init_policy(smoke_config, seed=1, name="smoke")
+
+
+def _read(path):
+  with open(path) as f:
+    return list(csv.DictReader(f))
+
+
+def _check_front(entry):
+  assert set(entry) >= {"reference_point", "hypervolume", "expected_utility", "cardinality", "front"}
+  assert entry["hypervolume"] >= 0
+  assert entry["cardinality"] == len(entry["front"]) <= entry["num_points"]
+  ref = np.asarray(entry["reference_point"])
+  # Every front point that dominates the reference adds volume; none can exceed the box to the origin.
+  assert entry["hypervolume"] <= np.prod(-ref) + 1e-9
+
+
+def _check_mse(rows):
+  for r in rows:
+    comp = "mean_w_z" if "torque" in r["condition"] else "mean_v_x"
+    for target, mse in (("target_command", "mse_command"), ("target_force", "mse_force")):
+      # Jensen: the mean squared error is at least the squared error of the mean.
+      assert float(r[mse]) >= (float(r[comp]) - float(r[target])) ** 2 - 1e-5, r
+
+
+def test_tradeoff_writes_files(policy, tmp_path):
+  report = evaluate.tradeoff(policy, policy, weights=(0.0, 2.0), forces=(20.0,), torques=(5.0,), **SHORT)
+  paths = evaluate.write_report(report, tmp_path)
+  assert sorted(p.name for p in paths) == ["tradeoff.csv", "tradeoff.json", "tradeoff.png"]
+  rows = _read(tmp_path / "tradeoff.csv")
+  assert len(rows) == 2 * 2 * 2  # roles x weights x setups
+  assert {r["target_force"] for r in rows} == {"-0.6", "-0.75"}  # k F and k_tau tau, opposing the command
+  assert {(r["w_c"], r["w_f"]) for r in rows} == {("0.0", "2.0"), ("2.0", "0.0")}
+  _check_mse(rows)
+  summary = json.loads((tmp_path / "tradeoff.json").read_text())
+  assert [e["condition"] for e in summary["pareto"]["policy"]] == ["force 20 N", "torque 5 N m"]
+  # Reference: -2 |v_c - k F|^2 = -2 (1 + 0.6)^2.
+  np.testing.assert_allclose(summary["pareto"]["policy"][0]["reference_point"], [-5.12, -5.12], rtol=1e-5)
+  for e in summary["pareto"]["policy"] + summary["pareto"]["baseline"]:
+    _check_front(e)
+  # The same policy as its own baseline: identical trials.
+  assert summary["pareto"]["policy"] == summary["pareto"]["baseline"]
+
+
+def test_orthogonal_traces(policy, tmp_path):
+  report = evaluate.orthogonal(policy, None, weights=(0.0, 1.0), **SHORT)
+  evaluate.write_report(report, tmp_path)
+  rows, traces = _read(tmp_path / "orthogonal.csv"), _read(tmp_path / "orthogonal_traces.csv")
+  assert len(rows) == 2 and len(traces) == 2 * 15
+  assert rows[0]["target_command"] == "1 0" and rows[0]["target_force"] == "0 0.9"
+  # Planar MSE from the trace equals the one reported, over the last 10 steps.
+  v = np.array([[float(t["v_x"]), float(t["v_y"])] for t in traces if t["w_c"] == rows[0]["w_c"]])[-10:]
+  np.testing.assert_allclose(float(rows[0]["mse_force"]), np.mean(np.sum((v - [0.0, 0.9]) ** 2, axis=1)), rtol=1e-4)
+  assert (tmp_path / "orthogonal.png").stat().st_size > 0
+
+
+def test_switching_segments(policy, tmp_path):
+  report = evaluate.switching(policy, policy, duration_s=0.3, steady_s=0.04)
+  evaluate.write_report(report, tmp_path)
+  traces = _read(tmp_path / "switching_traces.csv")
+  first = [t for t in traces if t["policy"] == "policy" and t["pattern"] == "2 0 2"
+           and t["condition"] == "force F_x = 20 N"]
+  assert [float(t["w_c"]) for t in first] == [2.0] * 5 + [0.0] * 5 + [2.0] * 5
+  rows = _read(tmp_path / "switching.csv")
+  assert len(rows) == 2 * 2 * 4 * 3  # roles x patterns x conditions x segments
+  summary = json.loads((tmp_path / "switching.json").read_text())
+  assert len(summary["pareto"]["policy"]) == 4
+  for e in summary["pareto"]["policy"]:
+    _check_front(e)
+
+
+def test_robustness_table(policy, tmp_path):
+  report = evaluate.robustness(policy, policy, magnitudes=(40.0,), trials=2, duration_s=0.3, period_s=0.1,
+                               impulse_s=0.06)
+  paths = evaluate.write_report(report, tmp_path)
+  assert {p.name for p in paths} >= {"robustness.csv", "robustness_table.csv", "robustness_table.md",
+                                     "robustness.json", "robustness.png"}
+  trials = _read(tmp_path / "robustness.csv")
+  assert len(trials) == 3 * 2 * 2  # MORL settings x trials x roles
+  table = json.loads((tmp_path / "robustness.json").read_text())["table"]
+  for t in table:
+    ok = [float(r["peak_rms_torque"]) for r in trials
+          if r["setting"] == t["setting"] and r["policy"] == t["role"] and r["success"] == "True"]
+    assert t["success_rate"] == len(ok) / 2
+    if ok:
+      assert t["peak_torque"] == pytest.approx(np.mean(ok), rel=1e-6)
+  md = (tmp_path / "robustness_table.md").read_text()
+  assert md.splitlines()[0].startswith("| Force | Policy | MORL-c | MORL-m | MORL-f")
+  assert "Success Rate" in md and "Peak Torque" in md
+
+
+def test_compliance_smallest_force(policy, tmp_path):
+  report = evaluate.compliance(policy, None, forces=(0.0, 30.0), torques=(0.0, 6.0), threshold=-10.0,
+                               yaw_threshold=10.0, **SHORT)
+  evaluate.write_report(report, tmp_path)
+  summary = json.loads((tmp_path / "compliance.json").read_text())
+  rows = _read(tmp_path / "compliance.csv")
+  assert len(rows) == 6
+  standing = [r for r in rows if r["fell"] == "False"]
+  # A threshold every response passes picks the smallest standing magnitude; one nothing reaches gives None.
+  expected_x = min((float(r["magnitude"]) for r in standing if r["axis"] == "x"), default=None)
+  assert summary["smallest"]["policy"]["x"] == expected_x
+  assert summary["smallest"]["policy"]["yaw"] is None
+  assert [e["condition"] for e in summary["pareto"]["policy"]] == ["x", "y", "yaw"]
+  np.testing.assert_allclose(summary["pareto"]["policy"][0]["reference_point"], [-2 * 0.9 ** 2] * 2, rtol=1e-5)
+
+
+def test_fixed_preference_policies_are_fed_their_own(smoke_config):
+  baseline = smoke_config.copy_and_resolve_references()
+  baseline.env.mode = "baseline"
+  ev = evaluate.evaluator(baseline)
+  np.testing.assert_allclose(ev.preferences([(0.0, 2.0, 1.0), (1.0, 1.0, 1.0)]), [[2.0, 0.0, 1.0]])
+  np.testing.assert_allclose(evaluate.evaluator(smoke_config).preferences([(0.0, 2.0, 1.0)]), [[0.0, 2.0, 1.0]])
+
+
+def test_peak_rms_torque_synthetic():
+  t = np.linspace(0.0, 1.0, 1000, endpoint=False)
+  torque = np.zeros((1000, 2, 3))
+  torque[:, 0, 0] = 10.0 * np.sin(2 * np.pi * 5 * t)  # RMS 10 / sqrt(2)
+  torque[:, 0, 1] = 6.0  # RMS 6
+  torque[:, 1, 2] = np.where(t < 0.25, 8.0, 0.0)  # RMS 8 * sqrt(0.25) = 4
+  np.testing.assert_allclose(evaluate.peak_rms_torque(torque), [10.0 / np.sqrt(2), 4.0], rtol=1e-6)
+
+
+def test_pd_torque_clips():
+  tau = evaluate.pd_torque(action=jnp.array([1.0, 100.0]), q=jnp.zeros(2), qd=jnp.array([1.0, 0.0]),
+                           default_pose=jnp.zeros(2), kp=jnp.array([10.0, 10.0]), kd=jnp.array([2.0, 2.0]),
+                           action_scale=0.5, action_clip=4.0, torque_limit=jnp.array([30.0, 15.0]))
+  np.testing.assert_allclose(tau, [10.0 * 0.5 - 2.0, 15.0])  # the second target 0.5 * 4 = 2 rad gives 20 > 15
+
+
+def test_cli_rejects_unknown_protocol(policy):
+  with pytest.raises(ValueError, match="Unknown protocol"):
+    evaluate.run_protocol("nope", policy)

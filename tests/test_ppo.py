@@ -1,0 +1,156 @@
+"""PPO: GAE against hand-computed values, losses, the compiled train step, and data-parallel sharding."""
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+from mjx_morl import networks, ppo
+from mjx_morl.envs import t1
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_gae_hand_computed_with_truncation_and_termination():
+  # gamma = lambda = 0.5. t=1 is truncated (bootstrap with the pre-reset next value 4), t=3 terminates.
+  #   delta = [1 + .5*2 - 0, 1 + .5*4 - 1, 2 + .5*2 - 0, 1 + 0 - 2] = [2, 2, 3, -1]
+  #   A3 = -1, A2 = 3 + .25*A3 = 2.75, A1 = 2 (episode ends), A0 = 2 + .25*A1 = 2.5
+  reward = jnp.array([[1.0], [1.0], [2.0], [1.0]])
+  value = jnp.array([[0.0], [1.0], [0.0], [2.0]])
+  next_value = jnp.array([[2.0], [4.0], [2.0], [8.0]])
+  done = jnp.array([[0.0], [1.0], [0.0], [1.0]])
+  truncation = jnp.array([[0.0], [1.0], [0.0], [0.0]])
+  advantage, returns = ppo.compute_gae(reward, value, next_value, done, truncation, 0.5, 0.5)
+  np.testing.assert_allclose(advantage[:, 0], [2.5, 2.0, 2.75, -1.0], rtol=1e-6)
+  np.testing.assert_allclose(returns[:, 0], [2.5, 3.0, 2.75, 1.0], rtol=1e-6)
+
+
+def _numpy_gae(r, v, nv, done, trunc, gamma, lam):
+  adv, acc = np.zeros_like(r), np.zeros_like(r[0])
+  for t in reversed(range(len(r))):
+    bootstrap = nv[t] * (1 - done[t] * (1 - trunc[t]))
+    acc = r[t] + gamma * bootstrap - v[t] + gamma * lam * (1 - done[t]) * acc
+    adv[t] = acc
+  return adv
+
+
+def test_gae_vector_matches_numpy_and_scalarizes_linearly():
+  rng = np.random.default_rng(0)
+  T, B, K = 7, 5, 3
+  r, v, nv = (rng.normal(size=(T, B, K)).astype(np.float32) for _ in range(3))
+  done = (rng.random((T, B)) < 0.3).astype(np.float32)
+  trunc = done * (rng.random((T, B)) < 0.5)
+  adv, _ = ppo.compute_gae(r, v, nv, done, trunc, 0.9, 0.8)
+  np.testing.assert_allclose(adv, _numpy_gae(r, v, nv, done[..., None], trunc[..., None], 0.9, 0.8), atol=1e-5)
+  # w . A of the vector critic equals the scalar GAE of w . r with w . V (GAE is linear), as long as w is
+  # constant within an episode, as the env's per-episode preference is.
+  w = np.broadcast_to(rng.random((1, B, K)), (T, B, K)).astype(np.float32)
+  scalar, _ = ppo.compute_gae((w * r).sum(-1), (w * v).sum(-1), (w * nv).sum(-1), done, trunc, 0.9, 0.8)
+  np.testing.assert_allclose(scalar, (w * np.asarray(adv)).sum(-1), atol=1e-5)
+
+
+def test_adaptive_kl_rule():
+  lr = jnp.float32(1e-3)
+  assert float(ppo.adaptive_kl_learning_rate(lr, 0.05, 0.01)) == pytest.approx(1e-3 / 1.5)
+  assert float(ppo.adaptive_kl_learning_rate(lr, 0.001, 0.01)) == pytest.approx(1.5e-3)
+  assert float(ppo.adaptive_kl_learning_rate(lr, 0.01, 0.01)) == pytest.approx(1e-3)
+  assert float(ppo.adaptive_kl_learning_rate(jnp.float32(1e-2), 0.0, 0.01)) == pytest.approx(1e-2)
+
+
+def test_reconstruction_loss_falls_on_fixed_batch(smoke_config, env):
+  c = smoke_config
+  nets = networks.make_networks(c.network, env.observation_size, env.action_size, env.num_objectives)
+  params = networks.init_params(nets, jax.random.PRNGKey(1), env.observation_size, env.action_size)
+  n, keys = 64, jax.random.split(jax.random.PRNGKey(2), 3)
+  history = jax.random.normal(keys[0], (n, env.observation_size["history"]))
+  privileged = history[:, :t1.PRIVILEGED_SIZE] * 2.0 + 0.5  # a function of the history: learnable
+  samples = ppo.Samples(
+      obs={"actor": jax.random.normal(keys[1], (n, t1.ACTOR_SIZE)), "history": history, "privileged": privileged},
+      action=jnp.zeros((n, env.action_size)), log_prob=jnp.zeros(n), advantage=jax.random.normal(keys[2], (n,)),
+      target_value=jnp.zeros((n, 1)))
+  kwargs = dict(clipping_epsilon=0.2, entropy_cost=0.0, value_loss_coef=0.0, reconstruction_coef=1.0,
+                force_reconstruction_coef=1.0)
+  rec = lambda p: ppo.ppo_loss(p, nets, samples, **kwargs)[1]
+  opt = optax.adam(1e-2)
+
+  normalizer = params.normalizer  # updated from data, never by gradients (as in ppo.make_train_step)
+  objective = lambda trainable: (lambda m: m["loss/reconstruction"] + m["loss/force_reconstruction"])(
+      rec(trainable.replace(normalizer=normalizer)))
+
+  @jax.jit
+  def fit(trainable):
+    def step(carry, _):
+      p, s = carry
+      updates, s = opt.update(jax.grad(objective)(p), s)
+      return (optax.apply_updates(p, updates), s), None
+    (p, _), _ = jax.lax.scan(step, (trainable, opt.init(trainable)), None, length=200)
+    return p.replace(normalizer=normalizer)
+
+  before, after = rec(params), rec(fit(params.replace(normalizer=None)))
+  assert float(after["loss/reconstruction"]) < 0.3 * float(before["loss/reconstruction"])
+  assert float(after["loss/force_reconstruction"]) < 0.3 * float(before["loss/force_reconstruction"])
+
+
+@pytest.fixture(scope="module")
+def one_step(smoke_config, env):
+  """(state before, state after, metrics) of one compiled train step from seed 0."""
+  c = smoke_config
+  nets = networks.make_networks(c.network, env.observation_size, env.action_size, env.num_objectives)
+  init_fn, train_step = ppo.make_train_step(c, env, nets)
+  template = jax.eval_shape(init_fn, jax.random.PRNGKey(0))
+  call = ppo.jit_steps(train_step, ppo.state_sharding(template, ppo.make_mesh()), c.run.steps_per_call)
+  state = init_fn(jax.random.PRNGKey(c.seed))
+  before = jax.device_get(state)
+  after, metrics = call(state)
+  return before, jax.device_get(after), {k: np.asarray(v) for k, v in jax.device_get(metrics).items()}
+
+
+def test_train_step_changes_params_and_reports_metrics(smoke_config, one_step):
+  before, after, metrics = one_step
+  c = smoke_config
+  changed = jax.tree.map(lambda a, b: not np.array_equal(a, b), before.params, after.params)
+  assert changed.actor and changed.encoder and changed.decoder and changed.critic and changed.log_std
+  assert int(after.iteration) == 1 and int(after.env_steps) == c.num_envs * c.ppo.unroll_length
+  assert not np.array_equal(before.params.normalizer.mean["actor"], after.params.normalizer.mean["actor"])
+  for key in ("loss/policy", "loss/value", "loss/entropy", "loss/reconstruction", "loss/force_reconstruction",
+              "train/approx_kl", "train/clip_fraction", "train/explained_variance", "train/policy_std",
+              "train/learning_rate", "reward/total", "objective/command", "env/episode_length", "env/falls",
+              "env/nan_resets", "curriculum/level"):
+    assert key in metrics, key
+    assert metrics[key].shape == (c.run.steps_per_call,) and np.all(np.isfinite(metrics[key])), key
+  assert any(k.startswith("reward/") and k != "reward/total" for k in metrics)
+  assert metrics["curriculum/level"][0] == 0.0  # the first rollout runs at env_steps = 0
+
+
+SHARDED = """
+import json, sys, jax, numpy as np
+from configs import smoke
+from mjx_morl import train
+assert jax.device_count() == 4, jax.devices()
+c = smoke.get_config()
+built = train.setup(c)
+state = built.init_fn(jax.random.PRNGKey(c.seed))
+shards = [s.data.shape[0] for s in state.env_state.obs["actor"].addressable_shards]
+state, _ = built.call(state)
+leaves = [np.asarray(x).tolist() for x in jax.tree.leaves(jax.device_get(state.params))]
+json.dump({"shards": shards, "leaves": leaves}, open(sys.argv[1], "w"))
+"""
+
+
+def test_sharded_over_4_devices_matches_one_device(one_step, tmp_path):
+  env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4", "JAX_PLATFORMS": "cpu",
+         "PYTHONPATH": ROOT}
+  out = tmp_path / "sharded.json"
+  proc = subprocess.run([sys.executable, "-c", SHARDED, str(out)], cwd=ROOT, env=env, capture_output=True,
+                        text=True, timeout=900)
+  assert proc.returncode == 0, proc.stderr[-3000:]
+  result = json.loads(out.read_text())
+  assert result["shards"] == [1, 1, 1, 1]  # 4 envs split evenly
+  _, after, _ = one_step
+  for got, want in zip(result["leaves"], jax.tree.leaves(after.params)):
+    np.testing.assert_allclose(np.asarray(got), want, rtol=1e-4, atol=1e-5)

@@ -1,0 +1,135 @@
+"""sim2sim.py in plain MuJoCo on CPU, its video, and the key handling of play.py."""
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_morl import export, networks, play, rewards, sim2sim
+from mjx_morl.envs import t1
+from mjx_morl.inference import NumpyPolicy, load_arrays
+
+FIELDS = {"mean_velocity", "force_velocity", "tracking_error", "compliance_error", "fell", "fall_time", "seconds",
+          "min_height", "video"}
+
+
+@pytest.fixture(scope="module")
+def exported(smoke_config, tmp_path_factory):
+  """A freshly initialized policy, exported."""
+  c = smoke_config
+  obs_size = {"actor": t1.ACTOR_SIZE, "history": t1.ACTOR_SIZE * c.env.history_length,
+              "privileged": t1.PRIVILEGED_SIZE}
+  nets = networks.make_networks(c.network, obs_size, 12, len(rewards.OBJECTIVES))
+  path = tmp_path_factory.mktemp("sim2sim") / "fresh.npz"
+  export.export_policy(c, networks.init_params(nets, jax.random.PRNGKey(0), obs_size, 12), path)
+  return path
+
+
+@pytest.fixture(scope="module")
+def holding_policy(exported):
+  """The fresh policy with a zero output layer: it holds the default pose (targets = default_joint_pos)."""
+  arrays, metadata = load_arrays(exported)
+  last = len(metadata["layer_sizes"]["actor"]) - 2
+  for p in ("kernel", "bias"):
+    arrays[f"actor/hidden_{last}/{p}"] = np.zeros_like(arrays[f"actor/hidden_{last}/{p}"])
+  return NumpyPolicy(arrays, metadata)
+
+
+def test_fresh_policy_runs_and_reports(exported):
+  policy = NumpyPolicy.load(exported)
+  command, force = np.array([0.5, 0.0, 0.2]), (8.0, -4.0)
+  result = sim2sim.run(policy, preference=(1.5, 0.5, 1.0), command=command, force=force, torque_z=2.0, seconds=1.0)
+  assert set(result) == FIELDS
+  assert 0 < result["seconds"] <= 1.0 + 1e-9
+  assert result["fell"] == (result["fall_time"] is not None) == (result["seconds"] < 1.0 - 1e-9)
+  for k in ("mean_velocity", "force_velocity", "tracking_error", "compliance_error"):
+    assert result[k].shape == (3,) and np.all(np.isfinite(result[k]))
+  np.testing.assert_allclose(result["tracking_error"], np.abs(result["mean_velocity"] - command))
+  np.testing.assert_allclose(result["compliance_error"], np.abs(result["mean_velocity"] - result["force_velocity"]))
+  # k F turns with the heading, so its mean over the window is at most k |F|; k_tau tau_z is frame free.
+  assert np.linalg.norm(result["force_velocity"][:2]) <= policy.force_to_velocity * np.linalg.norm(force) + 1e-9
+  assert result["force_velocity"][2] == pytest.approx(policy.torque_to_yaw_rate * 2.0)
+
+
+def test_pd_law_holds_the_home_pose(holding_policy):
+  """Targets = default pose through the PD law keep the robot up for 1 s; a forward pull moves it forward."""
+  still = sim2sim.run(holding_policy, seconds=1.0)
+  pulled = sim2sim.run(holding_policy, force=(10.0, 0.0), seconds=1.0)
+  assert not still["fell"] and still["seconds"] == pytest.approx(1.0)
+  assert still["min_height"] > 0.55
+  assert pulled["mean_velocity"][0] > still["mean_velocity"][0] + 0.1
+  np.testing.assert_allclose(pulled["force_velocity"][:2], [0.3, 0.0], atol=0.01)  # k = 0.03 m/s per N, no yaw
+
+
+def test_video(holding_policy, tmp_path):
+  if sim2sim.gl_backend() is None:
+    pytest.skip(f"no headless OpenGL backend ({', '.join(sim2sim.GL_BACKENDS)}) works on this machine")
+  import imageio  # pylint: disable=import-outside-toplevel
+  path = tmp_path / "run.mp4"
+  result = sim2sim.run(holding_policy, command=(0.5, 0.0, 0.0), force=(0.0, 10.0), seconds=1.0, video=str(path),
+                       video_size=(320, 180), video_fps=25.0)
+  assert result["video"] == str(path) and path.stat().st_size > 1000
+  frames = list(imageio.get_reader(str(path)).iter_data())
+  steps = round(result["seconds"] / holding_policy.control_dt)
+  assert len(frames) == len(range(0, steps, 2)) and frames[0].shape == (180, 320, 3)  # 25 fps of a 50 Hz loop
+  assert np.ptp(frames[-1]) > 50  # an image, not a blank buffer
+
+
+def test_cli_prints_report(exported):
+  result = subprocess.run(
+      [sys.executable, "-m", "mjx_morl.sim2sim", f"--policy={exported}", "--seconds=0.4", "--force=5,0",
+       "--command=0.3,0,0"], capture_output=True, text=True, timeout=120)
+  assert result.returncode == 0, result.stderr
+  for text in ("mean velocity", "tracking error", "compliance error", "fall"):
+    assert text in result.stdout
+
+
+def test_bad_terrain_and_seconds(exported):
+  policy = NumpyPolicy.load(exported)
+  with pytest.raises(ValueError, match="terrain"):
+    sim2sim.run(policy, terrain="ice", seconds=0.1)
+  with pytest.raises(ValueError, match="seconds"):
+    sim2sim.run(policy, seconds=0.0)
+
+
+# ------------------------------------------------------------------------------------------------ play
+RANGE = {"v_x": (-1.0, 1.0), "v_y": (-0.6, 0.6), "w_z": (-1.0, 1.0)}
+START = play.Controls(command=(0.0, 0.0, 0.0), preference=(1.0, 1.0, 1.5))
+
+
+@pytest.mark.parametrize("key, command", [
+    ("up", (0.1, 0.0, 0.0)), ("w", (0.1, 0.0, 0.0)), ("down", (-0.1, 0.0, 0.0)), ("s", (-0.1, 0.0, 0.0)),
+    ("left", (0.0, 0.1, 0.0)), ("a", (0.0, 0.1, 0.0)), ("right", (0.0, -0.1, 0.0)), ("d", (0.0, -0.1, 0.0)),
+    ("q", (0.0, 0.0, 0.2)), ("e", (0.0, 0.0, -0.2)),
+])
+def test_command_keys(key, command):
+  after = play.apply_key(START, play.KEYS[key], RANGE)
+  np.testing.assert_allclose(after.command, command)
+  assert after.preference == START.preference
+
+
+def test_command_keys_stop_at_the_training_range_and_space_stops():
+  controls = START
+  for _ in range(20):
+    controls = play.apply_key(controls, play.KEYS["up"], RANGE)
+    controls = play.apply_key(controls, play.KEYS["right"], RANGE)
+  assert controls.command == (1.0, -0.6, 0.0)
+  assert play.apply_key(controls, play.KEYS["space"], RANGE).command == (0.0, 0.0, 0.0)
+  assert play.apply_key(controls, ord("Z"), RANGE) == controls  # unbound
+
+
+def test_preference_keys_stay_on_the_simplex():
+  controls = START
+  for key, w_c in (("plus", 1.25), ("keypad_plus", 1.5), ("minus", 1.25), ("keypad_minus", 1.0)):
+    controls = play.apply_key(controls, play.KEYS[key], RANGE)
+    assert controls.preference == pytest.approx((w_c, 2.0 - w_c, 1.5))
+  for _ in range(10):
+    controls = play.apply_key(controls, play.KEYS["minus"], RANGE)
+  assert controls.preference == pytest.approx((0.0, 2.0, 1.5))
+  assert controls.command == START.command
+
+
+def test_key_bindings_are_printed_for_every_key():
+  for text in ("up", "down", "left", "right", "Q / E", "space", "ctrl + right-drag", "w_c"):
+    assert text in play.KEY_BINDINGS

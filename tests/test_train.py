@@ -1,0 +1,148 @@
+"""The host loop: resume equals an uninterrupted run, Ctrl-C, NaN, incompatible and corrupted checkpoints, CLI."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjx_morl import checkpoint, train
+from mjx_morl import config as config_lib
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+quiet = lambda *_: None
+
+
+@pytest.fixture(scope="module")
+def built(smoke_config):
+  return train.setup(smoke_config)
+
+
+def _wrap(built, on_call, action):
+  """`built` whose `on_call`-th call first does `action(state)` (raise, or return a changed state)."""
+  count = [0]
+
+  def call(state):
+    count[0] += 1
+    if count[0] == on_call:
+      state = action(state)
+    return built.call(state)
+  return built._replace(call=call)
+
+
+def _interrupt(state):
+  raise KeyboardInterrupt
+
+
+def _nan_params(state):
+  return state.replace(params=jax.tree.map(
+      lambda x: x * jnp.nan if jnp.issubdtype(x.dtype, jnp.floating) else x, state.params))
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(smoke_config, built, tmp_path_factory):
+  workdir = str(tmp_path_factory.mktemp("uninterrupted"))
+  state = jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet))
+  return workdir, state
+
+
+def _lines(workdir):
+  with open(os.path.join(workdir, "metrics.jsonl")) as f:
+    return [json.loads(line) for line in f]
+
+
+def _assert_same_run(a, b):
+  for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+    np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_outputs_of_a_run(smoke_config, uninterrupted):
+  workdir, state = uninterrupted
+  sizes = config_lib.derived_sizes(smoke_config, jax.device_count())
+  lines = _lines(workdir)
+  assert [l["env_steps"] for l in lines] == [(i + 1) * sizes.env_steps_per_train_step
+                                             for i in range(sizes.num_train_steps)]
+  for key in ("train/sps", "loss/policy", "loss/reconstruction", "loss/force_reconstruction", "reward/total",
+              "objective/force", "env/episode_length", "env/falls", "curriculum/level", "train/approx_kl"):
+    assert all(np.isfinite(l[key]) for l in lines), key
+  assert os.listdir(os.path.join(workdir, "tb"))
+  assert checkpoint.latest_step(workdir) == sizes.num_train_steps == int(state.iteration)
+  cfg, params = checkpoint.restore_policy(workdir)
+  assert config_lib.to_json(cfg) == config_lib.to_json(smoke_config)
+  _assert_same_run(params, state.params)
+
+
+def test_ctrl_c_then_resume_equals_uninterrupted(smoke_config, built, uninterrupted, tmp_path):
+  workdir = str(tmp_path)
+  with pytest.raises(KeyboardInterrupt):
+    train.run(smoke_config, workdir, built=_wrap(built, 2, _interrupt), log=quiet)
+  assert checkpoint.latest_step(workdir) == 1  # saved on Ctrl-C
+  state = train.run(smoke_config, workdir, built=built, log=quiet)
+  _assert_same_run(jax.device_get(state), uninterrupted[1])
+  drop = lambda lines: [{k: v for k, v in l.items() if k != "train/sps"} for l in lines]
+  assert drop(_lines(workdir)) == drop(_lines(uninterrupted[0]))
+
+
+def test_max_calls_then_resume_equals_uninterrupted(smoke_config, built, uninterrupted, tmp_path):
+  workdir = str(tmp_path)
+  train.run(smoke_config, workdir, max_calls=1, built=built, log=quiet)
+  assert checkpoint.latest_step(workdir) == 1
+  _assert_same_run(jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet)), uninterrupted[1])
+
+
+def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(smoke_config, built, tmp_path):
+  workdir = str(tmp_path)
+  with pytest.raises(train.Diverged, match="Non-finite loss.*last good checkpoint \\(1\\)"):
+    train.run(smoke_config, workdir, built=_wrap(built, 2, _nan_params), log=quiet)
+  assert checkpoint.latest_step(workdir) == 1
+  _, params = checkpoint.restore_policy(workdir)
+  assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(params.actor))
+  assert len(_lines(workdir)) == 1  # the NaN call is not logged either
+
+
+def test_incompatible_checkpoint_refuses_naming_the_keys(smoke_config, built, uninterrupted):
+  cfg = smoke_config.copy_and_resolve_references()
+  cfg.ppo.learning_rate = 0.5
+  cfg.network.latent_size = 3
+  with pytest.raises(ValueError, match="network.latent_size.*ppo.learning_rate"):
+    train.run(cfg, uninterrupted[0], built=built, log=quiet)
+
+
+def test_corrupted_checkpoint_gives_a_clear_error(smoke_config, built, uninterrupted, tmp_path):
+  workdir = str(tmp_path / "run")
+  shutil.copytree(uninterrupted[0], workdir)
+  latest = os.path.join(checkpoint.directory(workdir), str(checkpoint.latest_step(workdir)))
+  for item in ("state", "params"):
+    for root, _, files in os.walk(os.path.join(latest, item)):
+      for name in files:
+        with open(os.path.join(root, name), "wb") as f:
+          f.write(b"garbage")
+  with pytest.raises(checkpoint.CheckpointError, match="corrupted"):
+    train.run(smoke_config, workdir, built=built, log=quiet)
+  with pytest.raises(checkpoint.CheckpointError, match="corrupted"):
+    checkpoint.restore_policy(workdir)
+  with pytest.raises(checkpoint.CheckpointError, match="No checkpoint"):
+    checkpoint.restore_policy(str(tmp_path / "empty"))
+
+
+def _cli(*args):
+  env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": ROOT}
+  return subprocess.run([sys.executable, "-m", "mjx_morl.train", "--config=configs/smoke.py", *args], cwd=ROOT,
+                        env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_cli_unknown_key_names_the_valid_keys(tmp_path):
+  proc = _cli(f"--workdir={tmp_path}", "--config.ppo.learnig_rate=1e-3")
+  assert proc.returncode != 0
+  assert "learnig_rate" in proc.stderr and "learning_rate" in proc.stderr and "num_minibatches" in proc.stderr
+
+
+def test_cli_sizes_that_do_not_divide(tmp_path):
+  proc = _cli(f"--workdir={tmp_path}", "--config.ppo.num_minibatches=3")
+  assert proc.returncode != 0
+  assert "ppo.num_minibatches" in proc.stderr and "divisor of 32" in proc.stderr
+  assert not os.path.exists(os.path.join(tmp_path, "checkpoints"))
