@@ -81,7 +81,8 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log):
   writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
   bar = tqdm.tqdm(total=total, initial=min(int(state.env_steps), total), unit="step", unit_scale=True,
                   dynamic_ncols=True)
-  previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+  stop = _StopRequest()
+  previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
   calls = 0
   try:
     while int(state.iteration) < sizes.num_train_steps and (max_calls is None or calls < max_calls):
@@ -102,25 +103,40 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log):
         _log_metrics(metrics_path, writer, env_steps, int(state.iteration), metrics)
       bar.update(min(env_steps, total) - bar.n)
       bar.set_postfix({"sps": f"{metrics['train/sps']:.3g}", "reward": f"{metrics['reward/total']:.3f}"})
-      if calls % cfg.run.checkpoint_every == 0:
+      if calls % cfg.run.checkpoint_every == 0 or stop.requested:
         saved = checkpoint.save(workdir, state, cfg, cfg.run.keep_checkpoints)
+      if stop.requested:
+        raise KeyboardInterrupt
     if saved != int(state.iteration):
       saved = checkpoint.save(workdir, state, cfg, cfg.run.keep_checkpoints)
   except KeyboardInterrupt:
-    if saved != int(state.iteration) and _finite(state.params):
+    if _finite(state.params) and saved != int(state.iteration):
       saved = checkpoint.save(workdir, state, cfg, cfg.run.keep_checkpoints)
-    log(f"interrupted: checkpoint {saved} saved in {checkpoint.directory(workdir)}; rerun the command to resume")
+    log(f"interrupted: checkpoint {saved} is in {checkpoint.directory(workdir)}; rerun the command to resume")
     raise
   finally:
-    signal.signal(signal.SIGTERM, previous)
+    for sig, handler in previous.items():
+      signal.signal(sig, handler)
     bar.close()
     writer.close()
   return state
 
 
-def _raise_interrupt(signum, frame):
-  del signum, frame
-  raise KeyboardInterrupt
+class _StopRequest:
+  """Signal handler: Ctrl-C or SIGTERM asks the loop to stop after the call in flight, save and exit.
+
+  A call donates its input buffers, so stopping inside one would leave no state to save; a second Ctrl-C
+  interrupts at once and keeps the last checkpoint.
+  """
+
+  def __init__(self):
+    self.requested = False
+
+  def __call__(self, signum, frame):
+    del signum, frame
+    if self.requested:
+      raise KeyboardInterrupt
+    self.requested = True
 
 
 def _finite(params) -> bool:

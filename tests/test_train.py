@@ -2,6 +2,7 @@
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -85,6 +86,25 @@ def test_ctrl_c_then_resume_equals_uninterrupted(smoke_config, built, uninterrup
   _assert_same_run(jax.device_get(state), uninterrupted[1])
   drop = lambda lines: [{k: v for k, v in l.items() if k != "train/sps"} for l in lines]
   assert drop(_lines(workdir)) == drop(_lines(uninterrupted[0]))
+
+
+def _send(sig):
+  def action(state):
+    os.kill(os.getpid(), sig)  # delivered while this call is in flight, after its buffers are donated
+    return state
+  return action
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_signal_during_a_call_saves_its_result_then_resume_equals_uninterrupted(
+    smoke_config, built, uninterrupted, tmp_path, sig):
+  workdir = str(tmp_path)
+  with pytest.raises(KeyboardInterrupt):
+    train.run(smoke_config, workdir, built=_wrap(built, 1, _send(sig)), log=quiet)
+  assert checkpoint.latest_step(workdir) == 1  # the call in flight finished and was saved
+  assert signal.getsignal(sig) is not None and not isinstance(signal.getsignal(sig), train._StopRequest)  # pylint: disable=protected-access
+  state = train.run(smoke_config, workdir, built=built, log=quiet)
+  _assert_same_run(jax.device_get(state), uninterrupted[1])
 
 
 def test_max_calls_then_resume_equals_uninterrupted(smoke_config, built, uninterrupted, tmp_path):
