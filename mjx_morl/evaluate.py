@@ -34,9 +34,8 @@ import jax.numpy as jnp
 import ml_collections
 import numpy as np
 from flax import struct
-from matplotlib.figure import Figure
 
-from mjx_morl import networks, pareto, preferences, robot
+from mjx_morl import evaluation_plots, networks, pareto, preferences, robot
 from mjx_morl.envs.t1 import T1Env
 
 PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance")
@@ -310,7 +309,7 @@ def tradeoff(policy: Policy, baseline: Policy | None = None, *, weights=TRADEOFF
       names={role: p.name for role, p in _policies(policy, baseline).items()},
       falls={role: int(sum(r["fell"] for r in rows if r["policy"] == role)) for role in _policies(policy, baseline)},
       pareto={role: _velocity_fronts(rows, role) for role in _policies(policy, baseline)})
-  return Report("tradeoff", {"tradeoff": rows}, summary, {"tradeoff": _plot_tradeoff(rows, setups)}, {})
+  return Report("tradeoff", {"tradeoff": rows}, summary, {"tradeoff": evaluation_plots.tradeoff(rows, setups)}, {})
 
 
 def _run_constant(pol: Policy, role, setups, sweep, duration_s, steady_s, seed, trace_rows=False):
@@ -349,31 +348,6 @@ def _fmt(x) -> str:
   return " ".join(f"{v:.4g}" for v in np.atleast_1d(x))
 
 
-def _plot_tradeoff(rows, setups) -> Figure:
-  fig = Figure(figsize=(12, 8), layout="constrained")
-  axes = fig.subplots(2, 2)
-  groups = (("force", "v_x", axes[:, 0]), ("torque", "w_z", axes[:, 1]))
-  for kind, comp, (ax_front, ax_v) in groups:
-    for name in [s[0] for s in setups if s[0].startswith(kind)]:
-      policy = [r for r in rows if r["policy"] == "policy" and r["condition"] == name]
-      line, = ax_front.plot([r["mse_command"] for r in policy], [r["mse_force"] for r in policy], "o-", ms=3,
-                            label=name)
-      ax_v.plot([r["w_c"] for r in policy], [r[f"mean_{comp}"] for r in policy], "o-", ms=3, color=line.get_color(),
-                label=name)
-      for r in (r for r in rows if r["policy"] == "baseline" and r["condition"] == name):
-        ax_front.plot(r["mse_command"], r["mse_force"], "x", ms=9, color=line.get_color())
-        ax_v.plot(2.1, r[f"mean_{comp}"], "x", ms=9, color=line.get_color())
-    unit = "m/s" if kind == "force" else "rad/s"
-    ax_front.set(xlabel=f"MSE to the command [({unit})²]", ylabel=f"MSE to k·{kind} [({unit})²]",
-                 title=f"trade-off, {kind} (x: baseline)")
-    ax_v.set(xlabel="w_c (w_f = 2 - w_c); baseline at 2.1", ylabel=f"steady mean {comp} [{unit}]",
-             title=f"velocity response, {kind}")
-    for ax in (ax_front, ax_v):
-      ax.grid(alpha=0.3)
-      ax.legend(fontsize=8)
-  return fig
-
-
 # ------------------------------------------------------------------------------------- orthogonal
 def orthogonal(policy: Policy, baseline: Policy | None = None, *, weights=TRADEOFF_WEIGHTS, force=30.0,
                command=1.0, w_r=1.0, duration_s=5.0, steady_s=3.0, seed=0) -> Report:
@@ -391,42 +365,7 @@ def orthogonal(policy: Policy, baseline: Policy | None = None, *, weights=TRADEO
       falls={role: int(sum(r["fell"] for r in rows if r["policy"] == role)) for role in _policies(policy, baseline)},
       pareto={role: _velocity_fronts(rows, role) for role in _policies(policy, baseline)})
   return Report("orthogonal", {"orthogonal": rows, "orthogonal_traces": traces}, summary,
-                {"orthogonal": _plot_orthogonal(rows, traces)}, {})
-
-
-def _plot_orthogonal(rows, traces) -> Figure:
-  fig = Figure(figsize=(14, 4), layout="constrained")
-  ax_front, ax_x, ax_y = fig.subplots(1, 3)
-  policy = [r for r in rows if r["policy"] == "policy"]
-  ax_front.plot([r["mse_command"] for r in policy], [r["mse_force"] for r in policy], "o-", ms=3, label="policy")
-  for r in (r for r in rows if r["policy"] == "baseline"):
-    ax_front.plot(r["mse_command"], r["mse_force"], "kx", ms=9, label="baseline")
-  ax_front.set(xlabel="planar MSE to the command [(m/s)²]", ylabel="planar MSE to k·F [(m/s)²]", title="trade-off")
-  ax_front.legend(fontsize=8)
-  cmap = _colormap()
-  for (role, w_c), pts in _group(traces, ("policy", "w_c")).items():
-    style = dict(color="k", ls="--", label="baseline") if role == "baseline" else dict(
-        color=cmap(w_c / 2.0), label=f"w_c = {w_c:g}")
-    for ax, comp in ((ax_x, "v_x"), (ax_y, "v_y")):
-      ax.plot([p["t"] for p in pts], [p[comp] for p in pts], lw=1, **style)
-  ax_x.set(xlabel="t [s]", ylabel="v_x [m/s]", title="forward velocity")
-  ax_y.set(xlabel="t [s]", ylabel="v_y [m/s]", title="lateral velocity")
-  ax_y.legend(fontsize=6, ncol=2)
-  for ax in (ax_front, ax_x, ax_y):
-    ax.grid(alpha=0.3)
-  return fig
-
-
-def _colormap():
-  from matplotlib import colormaps  # pylint: disable=import-outside-toplevel
-  return colormaps["viridis"]
-
-
-def _group(rows, keys) -> dict:
-  out = {}
-  for r in rows:
-    out.setdefault(tuple(r[k] for k in keys), []).append(r)
-  return out
+                {"orthogonal": evaluation_plots.orthogonal(rows, traces)}, {})
 
 
 # -------------------------------------------------------------------------------------- switching
@@ -449,7 +388,8 @@ def switching(policy: Policy, baseline: Policy | None = None, *, patterns=((2.0,
              for role in _policies(policy, baseline)},
       pareto={role: _velocity_fronts(rows, role) for role in _policies(policy, baseline)})
   return Report("switching", {"switching": rows, "switching_traces": traces}, summary,
-                {"switching": _plot_switching(traces, conditions)}, {})
+                {"switching": evaluation_plots.switching(
+                    traces, {c: COMPONENTS[SWITCHING_CONDITIONS[c][3]] for c in conditions})}, {})
 
 
 def _run_switching(pol: Policy, role, patterns, conditions, w_r, duration_s, steady_s, seed):
@@ -486,23 +426,6 @@ def _run_switching(pol: Policy, role, patterns, conditions, w_r, duration_s, ste
   return rows, traces
 
 
-def _plot_switching(traces, conditions) -> Figure:
-  fig = Figure(figsize=(12, 3 * ((len(conditions) + 1) // 2)), layout="constrained")
-  axes = np.atleast_1d(fig.subplots((len(conditions) + 1) // 2, 2, squeeze=False)).ravel()
-  groups = _group(traces, ("condition", "policy", "pattern"))
-  for ax, name in zip(axes, conditions):
-    comp = COMPONENTS[SWITCHING_CONDITIONS[name][3]]
-    for (c, role, pattern), pts in groups.items():
-      if c != name:
-        continue
-      style = dict(ls="--", color="k") if role == "baseline" else {}
-      ax.plot([p["t"] for p in pts], [p[comp] for p in pts], lw=1, label=f"{role} w_c: {pattern}", **style)
-    ax.set(xlabel="t [s]", ylabel=f"{comp} [{'rad/s' if comp == 'w_z' else 'm/s'}]", title=name)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-  return fig
-
-
 # ------------------------------------------------------------------------------------- robustness
 def robustness(policy: Policy, baseline: Policy | None = None, *, magnitudes=(30.0, 40.0, 50.0), trials=20,
                settings=ROBUSTNESS_SETTINGS, command=(0.0, 0.0, 0.0), duration_s=20.0, period_s=5.0, impulse_s=1.0,
@@ -535,7 +458,7 @@ def robustness(policy: Policy, baseline: Policy | None = None, *, magnitudes=(30
   md = _robustness_markdown(table, magnitudes)
   table_rows = [{k: v for k, v in t.items() if k != "role"} for t in table]
   return Report("robustness", {"robustness": rows, "robustness_table": table_rows}, summary,
-                {"robustness": _plot_robustness(table, magnitudes)}, {"robustness_table": md})
+                {"robustness": evaluation_plots.robustness(table, magnitudes)}, {"robustness_table": md})
 
 
 def _run_robustness(pol, role, named, magnitudes, trials, command, duration_s, period_s, impulse_s, seed):
@@ -562,7 +485,7 @@ def _robustness_table(rows, magnitudes) -> list[dict]:
   """Per (setting, magnitude): success rate and mean / std (ddof 0) of the peak RMS torque over successes."""
   table = []
   for m in magnitudes:
-    for (role, setting), trials in _group([r for r in rows if r["force"] == m], ("policy", "setting")).items():
+    for (role, setting), trials in evaluation_plots.group_by([r for r in rows if r["force"] == m], ("policy", "setting")).items():
       ok = np.array([t["peak_rms_torque"] for t in trials if t["success"]])
       table.append(dict(role=role, setting=setting, force=float(m), trials=len(trials), successes=len(ok),
                         success_rate=len(ok) / len(trials), peak_torque=float(ok.mean()) if len(ok) else float("nan"),
@@ -582,25 +505,6 @@ def _robustness_markdown(table, magnitudes) -> str:
     lines.append("|  | Peak Torque | " + " | ".join(nan(e["peak_torque"], "{:.3f}") for e in entries) + " |")
     lines.append("|  | Std | " + " | ".join(nan(e["std"], "±{:.3f}") for e in entries) + " |")
   return "\n".join(lines) + "\n"
-
-
-def _plot_robustness(table, magnitudes) -> Figure:
-  fig = Figure(figsize=(11, 4), layout="constrained")
-  ax_s, ax_t = fig.subplots(1, 2)
-  settings = list(dict.fromkeys(t["setting"] for t in table))
-  width = 0.8 / len(settings)
-  cell = {(t["setting"], t["force"]): t for t in table}
-  for n, s in enumerate(settings):
-    x = np.arange(len(magnitudes)) + n * width
-    entries = [cell[(s, float(m))] for m in magnitudes]
-    ax_s.bar(x, [100 * e["success_rate"] for e in entries], width, label=s)
-    ax_t.bar(x, [e["peak_torque"] for e in entries], width, yerr=[e["std"] for e in entries], label=s)
-  for ax, label in ((ax_s, "success rate [%]"), (ax_t, "peak RMS joint torque [N m]")):
-    ax.set_xticks(np.arange(len(magnitudes)) + 0.4 - width / 2, [f"{m:g} N" for m in magnitudes])
-    ax.set(ylabel=label)
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8)
-  return fig
 
 
 # ------------------------------------------------------------------------------------- compliance
@@ -633,28 +537,12 @@ def compliance(policy: Policy, baseline: Policy | None = None, *, preference=(0.
                                            threshold=threshold, yaw_threshold=yaw_threshold, duration_s=duration_s,
                                            steady_s=steady_s, seed=seed),
       names={role: p.name for role, p in _policies(policy, baseline).items()}, smallest=minimal, pareto=fronts)
-  return Report("compliance", {"compliance": rows}, summary, {"compliance": _plot_compliance(rows, axes)}, {})
+  return Report("compliance", {"compliance": rows}, summary, {"compliance": evaluation_plots.compliance(rows, axes)}, {})
 
 
 def _smallest(trials, threshold):
   moving = [t["magnitude"] for t in trials if t["response"] >= threshold and not t["fell"]]
   return min(moving) if moving else None
-
-
-def _plot_compliance(rows, axes) -> Figure:
-  fig = Figure(figsize=(13, 4), layout="constrained")
-  for ax, (name, _, _, thr) in zip(fig.subplots(1, 3), axes):
-    for role, style in (("policy", "o-"), ("baseline", "x--")):
-      trials = [r for r in rows if r["policy"] == role and r["axis"] == name]
-      if trials:
-        ax.plot([t["magnitude"] for t in trials], [t["response"] for t in trials], style, ms=3, label=role)
-    ax.axhline(thr, color="r", lw=0.8, label="threshold")
-    unit = ("N m", "rad/s") if name == "yaw" else ("N", "m/s")
-    ax.set(xlabel=f"{'torque' if name == 'yaw' else 'force'} [{unit[0]}]", ylabel=f"steady velocity [{unit[1]}]",
-           title=f"compliance, {name}")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-  return fig
 
 
 # -------------------------------------------------------------------------------------------- CLI

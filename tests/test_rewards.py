@@ -1,5 +1,4 @@
 """Reward kernels, the velocity-resistance model and the scalarization (pure functions, no physics)."""
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
