@@ -12,8 +12,8 @@ similar size share one compiled rollout. The baseline (`--baseline`) runs the sa
 A policy is always fed the preference it was trained for when its config is not `env.mode=morl` (baseline:
 (2, 0, 1), SORL: (1, 1, 1), fixed: `env.fixed_preference`), so a sweep over preferences collapses to one point.
 
-Measured per step: the base velocity (v_x, v_y, w_z) in the heading frame (unfiltered), the PD torque of the
-first physics substep, recomputed from the state with the PD law, and falls (trunk below `env.terminate_height`).
+Measured per step, as the env reports them: the base velocity (v_x, v_y, w_z) in the heading frame (unfiltered),
+the motor torque (mean over the step's physics substeps) and falls (trunk below `env.terminate_height`).
 
 Pareto points are maximized objectives: (-MSE_c, -MSE_f) of one trial for the velocity protocols, where MSE_c is the
 mean over the steady window of the squared error to the command and MSE_f the same to the force-equivalent velocity
@@ -35,7 +35,7 @@ import ml_collections
 import numpy as np
 from flax import struct
 
-from mjx_morl import evaluation_plots, networks, pareto, preferences, robot
+from mjx_morl import evaluation_plots, networks, pareto, preferences
 from mjx_morl.envs.t1 import T1Env
 
 PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance")
@@ -72,7 +72,7 @@ class Conditions:
 class Trace:
   """What a rollout records, [T, B, ...]."""
   velocity: jax.Array  # [T, B, 3] (v_x, v_y, w_z) heading frame, after the step
-  torque: jax.Array  # [T, B, 12] N m, PD torque of the step's first substep
+  torque: jax.Array  # [T, B, 12] N m, motor torque of each step (mean over its substeps)
   fall: jax.Array  # [T, B] 1.0 where the robot is down (or the physics diverged) after the step
 
 
@@ -122,11 +122,6 @@ class Evaluator:
     self.env = T1Env(c.env, c.reward, c.perturb, evaluation=True)
     e = self.env
     self.nets = networks.make_networks(c.network, e.observation_size, e.action_size, e.num_objectives)
-    m = e.mj_model
-    self.qpos_idx = jnp.asarray(robot.joint_qpos_indices(m, c.env.joint_names))
-    self.qvel_idx = jnp.asarray(m.jnt_dofadr[[m.joint(n).id for n in c.env.joint_names]])
-    self.trunk = m.body(robot.TRUNK).id
-    self.kp, self.kd = jnp.asarray(c.env.kp), jnp.asarray(c.env.kd)
     # Policies not trained over preferences only know their own.
     self.fixed_preference = (None if c.env.mode == "morl" else np.asarray(
         preferences.sample(jax.random.PRNGKey(0), c.env.mode, c.env.fixed_preference)))
@@ -156,31 +151,12 @@ class Evaluator:
     def step(state, cond: Conditions):
       state = set_conditions(state, cond.preference, cond.command, cond.force, cond.torque_z)
       action = networks.deterministic_action(self.nets, params, state.obs)
-      data = state.data
-      torque = pd_torque(action, data.qpos[:, self.qpos_idx], data.qvel[:, self.qvel_idx], env.default_pose,
-                         self.kp, self.kd, env.cfg.action_scale, env.cfg.action_clip, env.torque_limit)
       state = jax.vmap(env.step)(state, action)
       fall = jnp.maximum(state.metrics["env/fall"], state.metrics["env/nan"])
-      return state, Trace(velocity=jax.vmap(self._base_velocity)(state.data), torque=torque, fall=fall)
+      return state, Trace(velocity=state.velocity, torque=state.torque, fall=fall)
 
     _, trace = jax.lax.scan(step, state, schedule)
     return trace
-
-  def _base_velocity(self, data) -> jax.Array:
-    """[3] (v_x, v_y) of the trunk in the heading frame and its yaw rate, as the env measures them."""
-    rot = data.xmat[self.trunk]
-    yaw = jnp.arctan2(rot[1, 0], rot[0, 0])
-    c, s = jnp.cos(yaw), jnp.sin(yaw)
-    v_world = data.qvel[0:2]  # free joint: world linear velocity, then body angular velocity
-    v_heading = jnp.stack([c * v_world[0] + s * v_world[1], -s * v_world[0] + c * v_world[1]])
-    yaw_rate = (rot @ data.qvel[3:6])[2]
-    return jnp.concatenate([v_heading, yaw_rate[None]])
-
-
-def pd_torque(action, q, qd, default_pose, kp, kd, action_scale, action_clip, torque_limit):
-  """The env's PD law, tau = clip(kp (q_target - q) - kd qd, +-torque_limit), [..., 12] N m."""
-  target = default_pose + action_scale * jnp.clip(action, -action_clip, action_clip)
-  return jnp.clip(kp * (target - q) - kd * qd, -torque_limit, torque_limit)
 
 
 def peak_rms_torque(torque: np.ndarray) -> np.ndarray:

@@ -80,6 +80,22 @@ def test_a_40N_pull_moves_the_robot_along_the_force(eval_fns):
   assert np.all(cosine > 0.9), (moved, cosine)
 
 
+def test_reported_torque_and_velocity(eval_env, eval_fns):
+  reset, step, _ = eval_fns
+  state = reset(jax.random.split(jax.random.PRNGKey(7), N))
+  action = jnp.zeros((N, 12)).at[:, 3].set(4.0)  # knee target 1 rad above home: saturates the knee motors
+  state = step(state, action)
+  limit = np.asarray(eval_env.torque_limit)
+  assert np.all(np.abs(state.torque) <= limit + 1e-5)
+  np.testing.assert_allclose(state.torque[:, 3], limit[3], rtol=1e-5)
+  # Heading-frame velocity: the world velocity rotated by the trunk's yaw.
+  rot = np.asarray(state.data.xmat[:, eval_env._trunk])  # pylint: disable=protected-access
+  yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
+  v = np.asarray(state.data.qvel[:, :2])
+  v_heading = np.stack([np.cos(yaw) * v[:, 0] + np.sin(yaw) * v[:, 1], -np.sin(yaw) * v[:, 0] + np.cos(yaw) * v[:, 1]], 1)
+  np.testing.assert_allclose(state.velocity[:, :2], v_heading, atol=1e-5)
+
+
 def test_same_seed_same_trajectory(reset_fn, step_fn):
   keys = jax.random.split(jax.random.PRNGKey(3), N)
   action = 0.3 * jax.random.normal(jax.random.PRNGKey(4), (N, 12))

@@ -6,7 +6,6 @@ rollout (the batch is padded to evaluate.BATCH_MULTIPLE).
 import csv
 import json
 
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -139,13 +138,6 @@ def test_peak_rms_torque_synthetic():
   torque[:, 0, 1] = 6.0  # RMS 6
   torque[:, 1, 2] = np.where(t < 0.25, 8.0, 0.0)  # RMS 8 * sqrt(0.25) = 4
   np.testing.assert_allclose(evaluate.peak_rms_torque(torque), [10.0 / np.sqrt(2), 4.0], rtol=1e-6)
-
-
-def test_pd_torque_clips():
-  tau = evaluate.pd_torque(action=jnp.array([1.0, 100.0]), q=jnp.zeros(2), qd=jnp.array([1.0, 0.0]),
-                           default_pose=jnp.zeros(2), kp=jnp.array([10.0, 10.0]), kd=jnp.array([2.0, 2.0]),
-                           action_scale=0.5, action_clip=4.0, torque_limit=jnp.array([30.0, 15.0]))
-  np.testing.assert_allclose(tau, [10.0 * 0.5 - 2.0, 15.0])  # the second target 0.5 * 4 = 2 rad gives 20 > 15
 
 
 def test_cli_rejects_unknown_protocol(policy):

@@ -67,6 +67,8 @@ class EnvState:
   reward: jax.Array  # [3] (r_c, r_f, r_r) per second; see rewards.scalarize
   done: jax.Array  # () 1.0 when the episode ended this step (termination or truncation)
   truncation: jax.Array  # () 1.0 when it ended by the time limit or by leaving the terrain
+  velocity: jax.Array  # [3] (v_x, v_y, w_z) of the trunk in the heading frame, unfiltered (m/s, rad/s)
+  torque: jax.Array  # [12] motor torque applied during the last step, mean over its substeps (N m)
   metrics: dict
   info: EnvInfo
 
@@ -146,8 +148,10 @@ class T1Env:
     info = info.replace(history=jnp.tile(frame, (self.history_length, 1)))
     zero = jnp.zeros(())
     metrics = {k: zero for k in self._metric_names()}
-    return EnvState(data=data, obs=self._obs(data, info, frame), reward=jnp.zeros(self.num_objectives),
-                    done=zero, truncation=zero, metrics=metrics, info=info)
+    kinematics = self._kinematics(data, info)
+    return EnvState(data=data, obs=self._obs(kinematics, info, frame), reward=jnp.zeros(self.num_objectives),
+                    done=zero, truncation=zero, velocity=kinematics["velocity"], torque=jnp.zeros(self.action_size),
+                    metrics=metrics, info=info)
 
   def _initial_state(self, keys, rough):
     qpos = self._init_qpos
@@ -216,8 +220,9 @@ class T1Env:
         "env/force": jnp.linalg.norm(info.wrench.force), "env/push_level": perturbations.interpolate(
             self.perturb_cfg.push_velocity, info.curriculum),
     }
-    return EnvState(data=data, obs=self._obs(data, info, frame), reward=reward, done=done.astype(jnp.float32),
-                    truncation=truncation.astype(jnp.float32), metrics=metrics, info=info)
+    return EnvState(data=data, obs=self._obs(kinematics, info, frame), reward=reward,
+                    done=done.astype(jnp.float32), truncation=truncation.astype(jnp.float32),
+                    velocity=kinematics["velocity"], torque=torque, metrics=metrics, info=info)
 
   def auto_reset(self, state: EnvState) -> EnvState:
     """Replaces finished episodes by fresh ones (same curriculum level); keeps reward, done and metrics."""
@@ -258,7 +263,7 @@ class T1Env:
     fixed = jnp.concatenate([info.preference, info.command])
     history = info.history.at[:, :6].set(fixed)
     info = info.replace(history=history)
-    return state.replace(info=info, obs=self._obs(state.data, info, history[-1]))
+    return state.replace(info=info, obs=self._obs(self._kinematics(state.data, info), info, history[-1]))
 
   # ---------------------------------------------------------------------------------------- internals
   def _rough(self, curriculum):
@@ -408,8 +413,8 @@ class T1Env:
         gait_frequency=info.gait_frequency[None], last_action=info.last_action, **parts)
     return jnp.concatenate([values[name] for name, _ in ACTOR_FRAME])
 
-  def _obs(self, data, info, frame) -> dict:
-    k = self._kinematics(data, info)
+  def _obs(self, k: dict, info, frame) -> dict:
+    """The observation dict from the step's kinematics (see `_kinematics`) and the new actor frame."""
     domain = info.domain
     mass_offset = self._nominal_mass[self._trunk] * (domain.trunk_mass_scale - 1.0)
     privileged = jnp.concatenate([
