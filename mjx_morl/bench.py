@@ -23,6 +23,8 @@ _CONFIG = config_flags.DEFINE_config_file("config", "configs/t1.py", "Config fil
 _NUM_ENVS = flags.DEFINE_list("num_envs", ["1024"], "Comma-separated numbers of parallel envs.")
 _STEPS = flags.DEFINE_integer("steps", 20, "Env steps per physics / env measurement.")
 _TRAIN_CALLS = flags.DEFINE_integer("train_calls", 1, "Timed calls of the train step (after compiling).")
+PARTS = ("physics", "env", "train")
+_PARTS = flags.DEFINE_list("parts", list(PARTS), "What to measure (each part compiles once: ~45 s on a GPU).")
 _OUT = flags.DEFINE_string("out", "bench.json", "JSON output path.")
 
 
@@ -70,18 +72,22 @@ def bench_train(cfg, calls: int) -> dict:
   return {"compile_s": compile_s, "run_s": run_s, "env_steps_per_s": env_steps / run_s}
 
 
-def bench(cfg, num_envs: int, steps: int, train_calls: int) -> dict:
+def bench(cfg, num_envs: int, steps: int, train_calls: int, parts=PARTS) -> dict:
+  unknown = sorted(set(parts) - set(PARTS))
+  if unknown:
+    raise ValueError(f"Unknown --parts {unknown}; choose from {PARTS}")
   cfg = cfg.copy_and_resolve_references()
   cfg.num_envs = num_envs
   env = t1.T1Env(cfg.env, cfg.reward, cfg.perturb)
-  return {"num_envs": num_envs, "physics": bench_physics(env, num_envs, steps), "env": bench_env(env, num_envs, steps),
-          "train": bench_train(cfg, train_calls)}
+  measure = {"physics": lambda: bench_physics(env, num_envs, steps), "env": lambda: bench_env(env, num_envs, steps),
+             "train": lambda: bench_train(cfg, train_calls)}
+  return {"num_envs": num_envs, **{part: measure[part]() for part in PARTS if part in parts}}
 
 
 def table(results: list) -> str:
   lines = [f"{'num_envs':>9} {'part':>8} {'env steps/s':>14} {'compile s':>10}"]
   for r in results:
-    for part in ("physics", "env", "train"):
+    for part in (p for p in PARTS if p in r):
       lines.append(f"{r['num_envs']:>9} {part:>8} {r[part]['env_steps_per_s']:>14.1f} {r[part]['compile_s']:>10.1f}")
   return "\n".join(lines)
 
@@ -89,7 +95,7 @@ def table(results: list) -> str:
 def main(argv):
   del argv
   logging.set_verbosity(logging.WARNING)
-  results = [bench(_CONFIG.value, int(n), _STEPS.value, _TRAIN_CALLS.value) for n in _NUM_ENVS.value]
+  results = [bench(_CONFIG.value, int(n), _STEPS.value, _TRAIN_CALLS.value, _PARTS.value) for n in _NUM_ENVS.value]
   report = {
       "device": jax.devices()[0].device_kind, "platform": jax.default_backend(), "num_devices": jax.device_count(),
       "jax_version": jax.__version__, "config": next((a for a in sys.argv if a.startswith("--config=")), None),

@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -21,3 +23,11 @@ def test_bench_writes_json(tmp_path):
   for part in ("physics", "env", "train"):
     assert result[part]["env_steps_per_s"] > 0 and result[part]["compile_s"] >= 0, part
   assert "env steps/s" in proc.stdout and "physics" in proc.stdout
+
+
+def test_parts_select_what_is_measured(smoke_config):
+  from mjx_morl import bench  # pylint: disable=import-outside-toplevel
+  result = bench.bench(smoke_config, 4, 2, 1, parts=["physics"])
+  assert set(result) == {"num_envs", "physics"} and result["physics"]["env_steps_per_s"] > 0
+  with pytest.raises(ValueError, match="Unknown --parts"):
+    bench.bench(smoke_config, 4, 2, 1, parts=["physics", "render"])
