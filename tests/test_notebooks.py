@@ -1,9 +1,8 @@
 """Every notebook runs top to bottom on CPU with SMOKE = True injected after its `parameters` cell.
 
-The kernels share a persistent JAX compilation cache, so the rollout compiled by the first notebook is reused by
-the others (they all run 15-step trials in batches of 8).
+The kernels share the session's persistent JAX compilation cache (conftest.py), so the rollout compiled by the first
+notebook is reused by the others (they all run 15-step trials in batches of 8).
 """
-import importlib.util
 import os
 import pathlib
 
@@ -16,11 +15,11 @@ NOTEBOOKS = ("pareto_sweep", "online_switching", "robustness", "ablation")
 
 
 @pytest.fixture(scope="module")
-def kernel_env(tmp_path_factory):
-  """Environment variables the kernels inherit: the repo importable and a shared compilation cache."""
+def kernel_env():
+  """Environment variables the kernels inherit: the repo importable, every compile cached (the cache dir is
+  conftest's JAX_COMPILATION_CACHE_DIR)."""
   saved = dict(os.environ)
   os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
-  os.environ["JAX_COMPILATION_CACHE_DIR"] = str(tmp_path_factory.mktemp("jax_cache"))
   os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
   yield
   os.environ.clear()
@@ -37,8 +36,6 @@ def _inject(nb, source: str):
 
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_runs(name, kernel_env, tmp_path):
-  if name == "ablation" and importlib.util.find_spec("mjx_morl.train") is None:
-    pytest.skip("the ablation notebook's smoke mode trains with mjx_morl.train, not in this checkout yet")
   nb = nbformat.read(REPO / "notebooks" / f"{name}.ipynb", as_version=4)
   out = tmp_path / ("ablation.png" if name == "ablation" else "out")
   _inject(nb, f"SMOKE = True\nOUT = {str(out)!r}")
