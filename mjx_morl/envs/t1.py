@@ -144,11 +144,11 @@ class T1Env:
         domain=domain, last_action=jnp.zeros(self.action_size), last_target=self.default_pose,
         last_joint_vel=jnp.zeros(self.action_size), last_root_vel=qvel[:6], last_feet_pos=feet_pos,
         filtered_velocity=jnp.zeros(3), history=jnp.zeros((self.history_length, ACTOR_SIZE)), rough=rough)
-    frame = self._actor_frame(data, info, keys["obs"])
+    kinematics = self._kinematics(data, info)
+    frame = self._actor_frame(kinematics, info, keys["obs"])
     info = info.replace(history=jnp.tile(frame, (self.history_length, 1)))
     zero = jnp.zeros(())
     metrics = {k: zero for k in self._metric_names()}
-    kinematics = self._kinematics(data, info)
     return EnvState(data=data, obs=self._obs(kinematics, info, frame), reward=jnp.zeros(self.num_objectives),
                     done=zero, truncation=zero, velocity=kinematics["velocity"], torque=jnp.zeros(self.action_size),
                     metrics=metrics, info=info)
@@ -197,7 +197,7 @@ class T1Env:
 
     nan = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
     data = jax.tree.map(lambda x: jnp.nan_to_num(x) if jnp.issubdtype(x.dtype, jnp.floating) else x, data)
-    info = self._advance(info, data, action, target, keys)
+    info = self._advance(info, keys)
     kinematics = self._kinematics(data, info)
     reward, terms = self._rewards(kinematics, info, torque, target, state.info)
     info = info.replace(
@@ -205,7 +205,7 @@ class T1Env:
         last_root_vel=kinematics["root_vel"], last_feet_pos=kinematics["feet_pos"],
         filtered_velocity=kinematics["filtered_velocity"])
 
-    frame = self._actor_frame(data, info, keys["obs"])
+    frame = self._actor_frame(kinematics, info, keys["obs"])
     info = info.replace(history=jnp.concatenate([info.history[1:], frame[None]], axis=0))
     fallen = (kinematics["height"] < self.cfg.terminate_height) | nan
     out_of_bounds = jnp.any(jnp.abs(data.qpos[0:2]) > 9.0) & info.rough
@@ -311,7 +311,7 @@ class T1Env:
     (data, torque_sum), _ = jax.lax.scan(substep, (data, jnp.zeros(self.action_size)), jnp.arange(self.n_substeps))
     return data, torque_sum / self.n_substeps
 
-  def _advance(self, info, data, action, target, keys):
+  def _advance(self, info, keys):
     """Clocks: step counter, gait phase, command, force and push timers (resampling where they run out)."""
     command, command_timer, frequency = self._sample_command(keys["cmd"])
     resample = info.command_timer <= 1
@@ -392,19 +392,15 @@ class T1Env:
     r_r, terms = rewards.regularization(inputs, self.scales)
     return jnp.stack([r_c, r_f, r_r]), terms
 
-  def _actor_frame(self, data, info, rng) -> jax.Array:
-    """The 51 deployable values of Table I, with sensor noise (none when rng is None)."""
-    rot = data.xmat[self._trunk]
+  def _actor_frame(self, k: dict, info, rng) -> jax.Array:
+    """The 51 deployable values of Table I from the step's kinematics, with Gaussian sensor noise."""
     parts = dict(
-        gravity=(rot.T @ jnp.array([0.0, 0.0, -1.0]), self.cfg.noise_gravity),
-        angular_velocity=(data.qvel[3:6], self.cfg.noise_gyro),
-        joint_pos=(data.qpos[self._qpos_idx] - self.default_pose, self.cfg.noise_joint_pos),
-        joint_vel=(data.qvel[self._qvel_idx], self.cfg.noise_joint_vel))
-    if rng is not None:
-      keys = dict(zip(parts, jax.random.split(rng, len(parts))))
-      parts = {k: x + s * jax.random.normal(keys[k], x.shape) for k, (x, s) in parts.items()}
-    else:
-      parts = {k: x for k, (x, _) in parts.items()}
+        gravity=(k["gravity"], self.cfg.noise_gravity),
+        angular_velocity=(k["ang_body"], self.cfg.noise_gyro),
+        joint_pos=(k["joint_pos"] - self.default_pose, self.cfg.noise_joint_pos),
+        joint_vel=(k["joint_vel"], self.cfg.noise_joint_vel))
+    keys = dict(zip(parts, jax.random.split(rng, len(parts))))
+    parts = {name: x + std * jax.random.normal(keys[name], x.shape) for name, (x, std) in parts.items()}
     angle = 2 * jnp.pi * info.gait_phase
     walking = info.gait_frequency > 0
     values = dict(
