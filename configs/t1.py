@@ -14,7 +14,9 @@ def get_config() -> ml_collections.ConfigDict:
   c = ml_collections.ConfigDict()
   c.seed = 0
   c.num_envs = 8192  # MJX is latency-bound: a large batch costs little more per step than a small one
-  c.num_timesteps = 80_000_000
+  # ~7 min at the 262 k env steps/s of one H100 (+1 min compile): the run, compile included, fits 10 minutes.
+  # It also sets the curriculum: the level is env_steps / num_timesteps.
+  c.num_timesteps = 110_000_000
 
   c.env = ml_collections.ConfigDict(dict(
       mode="morl",  # morl | fixed | baseline | sorl (see mjx_morl/preferences.py)
@@ -42,6 +44,9 @@ def get_config() -> ml_collections.ConfigDict:
   ))
 
   c.reward = ml_collections.ConfigDict(dict(
+      # Clip the scalar PPO reward dt * w . r at 0 (Booster Gym's only_positive_rewards): falling then never pays.
+      # Needs the scalar critic (a clipped sum is no sum of per-objective values).
+      only_positive=True,
       tracking_sigma=0.25,
       velocity_filter=0.1,  # EMA weight of the newest base velocity in the tracking terms
       yaw_tracking_weight=0.5,  # yaw term relative to the planar one inside r_c and r_f

@@ -83,6 +83,9 @@ def validate(cfg: ml_collections.ConfigDict, num_devices: int) -> None:
                     f"devices: change --config.ppo.num_minibatches or --config.num_envs")
   if p.lr_schedule not in ("fixed", "adaptive_kl"):
     errors.append(f"ppo.lr_schedule must be 'fixed' or 'adaptive_kl', got {p.lr_schedule!r}")
+  if cfg.reward.only_positive and cfg.network.vector_critic:
+    errors.append("reward.only_positive clips the scalar reward, which the vector critic never forms: set "
+                  "--config.reward.only_positive=False with --config.network.vector_critic=True")
   if cfg.num_timesteps < 1:
     errors.append(f"num_timesteps must be >= 1, got {cfg.num_timesteps}")
   if cfg.run.steps_per_call < 1 or cfg.run.checkpoint_every < 1 or cfg.run.keep_checkpoints < 1:

@@ -16,6 +16,7 @@ Choices made on purpose:
   vector critic (`network.vector_critic`) predicts one value per objective and forms the advantage w . A;
   it is offered for comparison (it makes the critic's targets independent of w, at the cost of K heads).
 """
+import functools
 from typing import Callable, NamedTuple
 
 import jax
@@ -183,7 +184,8 @@ def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh |
   grad_fn = jax.value_and_grad(loss, has_aux=True)
   next_lr = ((lambda lr, kl: adaptive_kl_learning_rate(lr, kl, p.desired_kl)) if p.lr_schedule == "adaptive_kl"
              else (lambda lr, kl: lr))
-  targets = _vector_targets if config.network.vector_critic else _scalar_targets
+  targets = (_vector_targets if config.network.vector_critic
+             else functools.partial(_scalar_targets, only_positive=config.reward.only_positive))
 
   def init(rng):
     k_params, k_env, k_state = jax.random.split(rng, 3)
@@ -266,9 +268,10 @@ def unroll(env: t1.T1Env, nets: networks.Networks, params: networks.PolicyParams
   return jax.lax.scan(one_step, env_state, jax.random.split(key, unroll_length))
 
 
-def _scalar_targets(data: Transition, dt: float):
-  """PPO reward dt * w . r as a [T, B, 1] target of the single value head."""
-  return rewards.scalarize(data.reward, data.preference, dt)[..., None], lambda advantage: advantage[..., 0]
+def _scalar_targets(data: Transition, dt: float, only_positive: bool):
+  """PPO reward dt * w . r (clipped at 0 if `only_positive`) as a [T, B, 1] target of the single value head."""
+  reward = rewards.ppo_reward(data.reward, data.preference, dt, only_positive)
+  return reward[..., None], lambda advantage: advantage[..., 0]
 
 
 def _vector_targets(data: Transition, dt: float):

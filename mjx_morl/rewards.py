@@ -3,7 +3,8 @@
 Every term is a small pure function returning an unscaled scalar (shape ()). The two task objectives are
 Gaussian kernels on velocity errors; the regularization objective is the scaled sum of the named terms of
 `reward.scales` (Booster Gym's set and scales). The vector is a rate per second; the scalar PPO reward of a
-policy step is formed in one place, `scalarize`: ctrl_dt * w . r, as Booster Gym multiplies its scales by dt.
+policy step is formed in one place, `scalarize`: ctrl_dt * w . r, as Booster Gym multiplies its scales by dt;
+`ppo_reward` optionally clips it at 0, as Booster Gym does.
 """
 from typing import Callable, Mapping
 
@@ -35,6 +36,14 @@ def force_equivalent_velocity(force: jax.Array, torque_z: jax.Array, k: float, k
 def scalarize(reward: jax.Array, preference: jax.Array, dt: float) -> jax.Array:
   """dt * w . r over the last axis: [..., K] x [..., K] -> [...]."""
   return dt * jnp.sum(reward * preference, axis=-1)
+
+
+def ppo_reward(reward: jax.Array, preference: jax.Array, dt: float, only_positive: bool) -> jax.Array:
+  """The scalar PPO reward: `scalarize`, clipped at 0 when `only_positive` (Booster Gym's
+  `only_positive_rewards`). Unclipped, a falling robot's penalties (r_r of about -6.6 /s) outweigh its task
+  rewards, so ending the episode early pays and the first tens of millions of steps are spent falling."""
+  total = scalarize(reward, preference, dt)
+  return jnp.maximum(total, 0.0) if only_positive else total
 
 
 # Regularization terms. `s` is a mapping of per-step quantities built by the env (see envs/t1.py `_reward_inputs`).

@@ -31,6 +31,7 @@ def test_unknown_override_key_names_the_valid_keys():
     (dict(ppo=dict(num_minibatches=3)), 1, "num_minibatches"),
     (dict(num_envs=4, ppo=dict(unroll_length=2, num_minibatches=4)), 4, "split evenly over 4 devices"),
     (dict(ppo=dict(lr_schedule="cosine")), 1, "lr_schedule"),
+    (dict(network=dict(vector_critic=True)), 1, "only_positive=False"),
 ])
 def test_sizes_that_do_not_divide_say_what_to_change(changes, devices, expected):
   cfg = config_lib.load(SMOKE)
