@@ -4,9 +4,13 @@
 
 Pull the robot with the viewer's mouse perturbation (double-click the trunk, then ctrl + right-drag): the
 passive viewer writes that force into `xfrc_applied` at every `sync`. The keyboard changes the command and the
-preference (see KEY_BINDINGS); when the robot falls it is put back in its home pose.
+preference (see KEY_BINDINGS); when the robot falls it is put back in its home pose. The camera follows the
+trunk, and while you pull, the force you apply is printed once a second (the paper measures the same force with a
+dynamometer: ~10 N moves its MORL policy at w = (0, 2, 2)).
 """
 import argparse
+import os
+import sys
 import time
 from typing import NamedTuple
 
@@ -22,6 +26,7 @@ KEYS = dict(up=265, down=264, left=263, right=262, w=ord("W"), s=ord("S"), a=ord
             q=ord("Q"), e=ord("E"), plus=ord("="), minus=ord("-"), keypad_plus=334, keypad_minus=333,
             space=ord(" "))
 LINEAR_STEP, YAW_STEP, PREFERENCE_STEP = 0.1, 0.2, 0.25  # m/s, rad/s, w_c per key press
+PULL_REPORT_S, PULL_THRESHOLD_N = 1.0, 0.5  # print the mouse pull at most this often, when at least this large
 KEY_BINDINGS = """Keys (the viewer window must have focus):
   up / W, down / S      v_x  +/- 0.1 m/s
   left / A, right / D   v_y  +/- 0.1 m/s (left is +)
@@ -76,8 +81,29 @@ def describe(controls: Controls) -> str:
           f"preference (w_c {w_c:.2f}, w_f {w_f:.2f}, w_r {w_r:.2f})")
 
 
+def describe_pull(force: np.ndarray, velocity: np.ndarray) -> str:
+  """The user's pull (world force, N) and the robot's answer (heading-frame v_x, v_y, w_z)."""
+  return (f"pull (F_x {force[0]:+.1f}, F_y {force[1]:+.1f}) N, |F_xy| {np.linalg.norm(force[:2]):.1f} N  ->  "
+          f"velocity (v_x {velocity[0]:+.2f}, v_y {velocity[1]:+.2f}, w_z {velocity[2]:+.2f})")
+
+
+def follow(viewer, trunk: int) -> None:
+  """Points the viewer's camera at the trunk and keeps it there as the robot walks."""
+  viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+  viewer.cam.trackbodyid = trunk
+  viewer.cam.distance, viewer.cam.elevation, viewer.cam.azimuth = 3.0, -15.0, 135.0
+
+
+def check_display(environ=os.environ, platform=sys.platform) -> None:
+  """Fails with what to do instead when there is no screen to open the viewer on (GLFW only says it can't start)."""
+  if platform.startswith("linux") and not (environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY")):
+    raise SystemExit("play opens a window, but DISPLAY is not set (no screen here). Run it on a desktop, under "
+                     "`xvfb-run`, or render a video instead: python -m mjx_morl.sim2sim --policy=FILE.npz --video=out.mp4")
+
+
 def play(policy: NumpyPolicy, preference, terrain: str) -> None:
   """Runs until the viewer window closes."""
+  check_display()
   model, data, ids = sim2sim.make_world(policy, terrain)
   command_range = policy.metadata["command_range"]
   state = {"controls": Controls(command=(0.0, 0.0, 0.0), preference=tuple(preference))}
@@ -91,7 +117,9 @@ def play(policy: NumpyPolicy, preference, terrain: str) -> None:
   print(KEY_BINDINGS)
   print(describe(state["controls"]))
   policy.reset()
+  last_report = 0.0
   with mujoco.viewer.launch_passive(model, data, key_callback=on_key) as viewer:
+    follow(viewer, ids.trunk)
     while viewer.is_running():
       start = time.perf_counter()
       controls = state["controls"]
@@ -103,6 +131,10 @@ def play(policy: NumpyPolicy, preference, terrain: str) -> None:
           mujoco.mj_forward(model, data)
           policy.reset()
       viewer.sync()  # also applies the mouse perturbation to xfrc_applied for the next control step
+      pull = data.xfrc_applied[:, :3].sum(axis=0)
+      if np.linalg.norm(pull[:2]) >= PULL_THRESHOLD_N and start - last_report >= PULL_REPORT_S:
+        print(describe_pull(pull, sim2sim.heading_velocity(data, ids)[0]))
+        last_report = start
       time.sleep(max(0.0, policy.control_dt - (time.perf_counter() - start)))
 
 
