@@ -21,14 +21,22 @@ def test_no_display_says_what_to_do_instead():
   play.check_display(environ={}, platform="darwin")  # macOS needs no DISPLAY
 
 
-def _wait_for(predicate, timeout_s: float, what: str):
+def _poll(predicate, timeout_s: float):
+  """predicate()'s first truthy value within timeout_s, else None."""
   deadline = time.monotonic() + timeout_s
   while time.monotonic() < deadline:
     value = predicate()
     if value:
       return value
     time.sleep(0.25)
-  raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+  return None
+
+
+def _wait_for(predicate, timeout_s: float, what: str):
+  value = _poll(predicate, timeout_s)
+  if not value:
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+  return value
 
 
 @pytest.fixture
@@ -63,14 +71,18 @@ def test_play_window_takes_keys_and_mouse_pulls(screen, tmp_path):
     # The camera tracks the trunk, which sits in the middle of the 3-D view, a little above its centre.
     geometry = dict(line.split("=") for line in xdo("getwindowgeometry", "--shell", window).split())
     x, y = int(geometry["WIDTH"]) // 2, int(geometry["HEIGHT"]) * 42 // 100
-    xdo("mousemove", "--window", window, str(x), str(y), "click", "--repeat", "2", "--delay", "80", "1")
-    time.sleep(0.5)
-    xdo("keydown", "ctrl", "mousedown", "3")
-    for dx in range(0, 120, 10):
-      xdo("mousemove", "--window", window, str(x + dx), str(y))
-      time.sleep(0.05)
-    _wait_for(lambda: "pull (F_x" in log.read_text(), 20, "the mouse pull to reach the trunk")
-    xdo("mouseup", "3", "keyup", "ctrl")
+    for _ in range(3):  # a busy machine renders slowly: a click can land before the view has settled
+      xdo("mousemove", "--window", window, str(x), str(y), "click", "--repeat", "2", "--delay", "80", "1")
+      time.sleep(0.5)
+      xdo("keydown", "ctrl", "mousedown", "3")
+      for dx in range(0, 120, 10):
+        xdo("mousemove", "--window", window, str(x + dx), str(y))
+        time.sleep(0.05)
+      pulled = _poll(lambda: "pull (F_x" in log.read_text(), 15)
+      xdo("mouseup", "3", "keyup", "ctrl")
+      if pulled:
+        break
+    assert pulled, "the mouse pull never reached the trunk:\n" + log.read_text()
     assert viewer.poll() is None, log.read_text()
   finally:
     viewer.terminate()
