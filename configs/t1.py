@@ -14,9 +14,9 @@ def get_config() -> ml_collections.ConfigDict:
   c = ml_collections.ConfigDict()
   c.seed = 0
   c.num_envs = 8192  # MJX is latency-bound: a large batch costs little more per step than a small one
-  # ~7 min at the 262 k env steps/s of one H100 (+1 min compile): the run, compile included, fits 10 minutes.
-  # It also sets the curriculum: the level is env_steps / num_timesteps.
-  c.num_timesteps = 110_000_000
+  # ~6 min at the 262 k env steps/s of one H100 (+1 min compile), so the run fits 10 minutes with its
+  # evaluation. It also sets the curriculum: the level is env_steps / num_timesteps.
+  c.num_timesteps = 90_000_000
 
   c.env = ml_collections.ConfigDict(dict(
       mode="morl",  # morl | fixed | baseline | sorl (see mjx_morl/preferences.py)
