@@ -103,5 +103,8 @@ def get_config() -> ml_collections.ConfigDict:
       log_every=1,  # calls between metric lines
       checkpoint_every=50,  # calls between checkpoints
       keep_checkpoints=3,
+      # False: checkpoints leave out the env states (~4 MB instead of ~180 MB at 8192 envs), e.g. to carry a run
+      # to another machine; resuming from one starts fresh episodes at the saved curriculum level.
+      checkpoint_env_states=True,
   ))
   return c

@@ -3,7 +3,8 @@
 Each checkpoint holds three items: `params` (networks.PolicyParams, normalizer included), `state` (optimizer,
 env states, RNG, counters, learning rate, curriculum) and `config` (the resolved config as JSON). `<step>` is
 the number of train steps done. Splitting off `params` lets export / evaluation restore the policy without
-building an env.
+building an env. With `run.checkpoint_env_states=False` the `state` item leaves out the env states: such a
+checkpoint is a few MB, and resuming from it needs fresh env states (`restore(..., env_state=...)`).
 """
 import dataclasses
 import os
@@ -63,10 +64,17 @@ def _name(path) -> str:
   return jax.tree_util.keystr(path).replace("'", "").replace("[", ".").replace("]", "").strip(".")
 
 
+def holds_env_states(cfg) -> bool:
+  """Whether checkpoints written under `cfg` (e.g. the one `load_config` returns) hold the env states."""
+  return bool(cfg.run.get("checkpoint_env_states", True))
+
+
 def save(workdir: str, state: ppo.TrainState, cfg, keep: int) -> int:
-  """Saves the whole train state (blocking) and returns its step."""
+  """Saves the train state (blocking; env states only if `holds_env_states(cfg)`) and returns its step."""
   step = int(jax.device_get(state.iteration))
   params, rest = _split(state)
+  if not holds_env_states(cfg):
+    del rest["env_state"]
   mngr = manager(workdir, keep)
   mngr.save(step, args=ocp.args.Composite(
       params=ocp.args.StandardSave(_flat(params)), state=ocp.args.StandardSave(_flat(rest)),
@@ -86,17 +94,28 @@ def load_config(workdir: str, step: int | None = None):
   return config_lib.from_json(text)
 
 
-def restore(workdir: str, template: ppo.TrainState, sharding: ppo.TrainState, step: int | None = None):
-  """(TrainState, step) of a checkpoint, placed like `sharding`; `template` is its abstract shape."""
+def restore(workdir: str, template: ppo.TrainState, sharding: ppo.TrainState, step: int | None = None,
+            env_state: t1.EnvState | None = None):
+  """(TrainState, step) of a checkpoint, placed like `sharding`; `template` is its abstract shape.
+
+  A checkpoint saved without env states takes them from `env_state` (e.g. fresh resets), which it then needs.
+  """
+  with_envs = holds_env_states(load_config(workdir, step))
+  if not with_envs and env_state is None:
+    raise CheckpointError(f"The checkpoint in {directory(workdir)} holds no env states "
+                          f"(run.checkpoint_env_states=False); pass fresh ones as env_state to resume from it.")
   mngr, step = _open(workdir, step)
   params, rest = _split(_abstract(template, sharding))
+  if not with_envs:
+    del rest["env_state"]
   try:
     restored = mngr.restore(step, args=ocp.args.Composite(
         params=ocp.args.StandardRestore(_flat(params)), state=ocp.args.StandardRestore(_flat(rest))))
   except Exception as e:  # pylint: disable=broad-except
     raise CheckpointError(_unreadable(workdir, step, e)) from e
+  fresh = {} if with_envs else _flat({"env_state": env_state})
   state = _unflat({**{f"params.{k}": v for k, v in restored["params"].items()},
-                   **restored["state"]}, template, sharding)
+                   **restored["state"], **fresh}, template, sharding)
   _check_like(state, template, workdir, step)
   return state, step
 

@@ -16,6 +16,7 @@ import ml_collections
 import numpy as np
 
 from mjx_morl import config as config_lib
+from mjx_morl import preferences
 from mjx_morl import inference, networks, rewards
 from mjx_morl.envs import t1
 
@@ -53,6 +54,8 @@ def metadata(config: ml_collections.ConfigDict, params: networks.PolicyParams) -
       terminate_height=float(c.terminate_height),
       force_to_velocity=float(config.perturb.force_to_velocity),
       torque_to_yaw_rate=float(config.perturb.torque_to_yaw_rate),
+      # None: preference-conditioned; else the only preference the policy has seen (baseline, SORL, fixed).
+      trained_preference=preferences.constant(c.mode, c.fixed_preference),
       activation=config.network.activation,
       layer_sizes={name: _layer_sizes(getattr(params, name)) for name in inference.NETWORKS},
       actor_frame=[[name, n] for name, n in t1.ACTOR_FRAME],

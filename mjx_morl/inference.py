@@ -112,6 +112,9 @@ class NumpyPolicy:
     self.control_dt, self.sim_dt = metadata["control_dt"], metadata["sim_dt"]
     self.force_to_velocity, self.torque_to_yaw_rate = metadata["force_to_velocity"], metadata["torque_to_yaw_rate"]
     self.gait_frequency = metadata["gait_frequency"]
+    # None for a preference-conditioned (MORL) policy; else the one (w_c, w_f, w_r) it was trained with.
+    trained = metadata.get("trained_preference")
+    self.trained_preference = None if trained is None else tuple(trained)
     self.history_length = metadata["history_length"]
     self._action_scale, self._action_clip = metadata["action_scale"], metadata["action_clip"]
     self.reset()

@@ -110,6 +110,9 @@ def play(policy: NumpyPolicy, preference, terrain: str) -> None:
 
   def on_key(keycode):  # the viewer's thread; one assignment, read once per control step
     controls = apply_key(state["controls"], keycode, command_range)
+    if policy.trained_preference is not None and controls.preference != state["controls"].preference:
+      print(f"this policy takes only the preference {policy.trained_preference}: w_c keys do nothing")
+      controls = controls._replace(preference=state["controls"].preference)
     if controls != state["controls"]:
       state["controls"] = controls
       print(describe(controls))
@@ -141,10 +144,12 @@ def play(policy: NumpyPolicy, preference, terrain: str) -> None:
 def main(argv=None):
   parser = argparse.ArgumentParser(prog="python -m mjx_morl.play", description=__doc__.splitlines()[0])
   parser.add_argument("--policy", required=True, help="exported policy (.npz from mjx_morl.export)")
-  parser.add_argument("--preference", type=sim2sim.floats(3), default=(1.0, 1.0, 1.0), help="initial w_c,w_f,w_r")
+  parser.add_argument("--preference", type=sim2sim.floats(3), default=None,
+                      help="initial w_c,w_f,w_r (default 1,1,1; a baseline / SORL policy always gets its training one)")
   parser.add_argument("--terrain", choices=("flat", "rough"), default="flat")
   args = parser.parse_args(argv)
-  play(NumpyPolicy.load(args.policy), args.preference, args.terrain)
+  policy = NumpyPolicy.load(args.policy)
+  play(policy, sim2sim.choose_preference(policy, args.preference), args.terrain)
 
 
 if __name__ == "__main__":

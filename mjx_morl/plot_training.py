@@ -1,6 +1,6 @@
 """The paper's ablation figure (MORL vs SORL training curves) from the trainers' `metrics.jsonl`.
 
-    python -m mjx_morl.plot_training DIR [DIR ...] [--out=FILE.png] [--alpha=0.01]
+    python -m mjx_morl.plot_training DIR [DIR ...] [--out=FILE.png] [--alpha=0.05]
 
 Five panels against `env_steps`: total reward, tracking reward, compliance reward, survival steps and
 reconstruction loss, each EMA-smoothed (weight `alpha` of the newest value) over the raw values drawn faded.
@@ -13,12 +13,12 @@ import pathlib
 import numpy as np
 from matplotlib.figure import Figure
 
-PANELS = (  # (metrics.jsonl key, panel title)
-    ("reward/total", "total reward"),
-    ("objective/command", "tracking reward"),
-    ("objective/force", "compliance reward"),
-    ("env/episode_length", "survival steps"),
-    ("loss/reconstruction", "reconstruction loss"),
+PANELS = (  # (metrics.jsonl key, panel title, y scale)
+    ("reward/total", "total reward", "linear"),
+    ("objective/command", "tracking reward", "linear"),
+    ("objective/force", "compliance reward", "linear"),
+    ("env/episode_length", "survival steps", "linear"),
+    ("loss/reconstruction", "reconstruction loss", "log"),  # starts ~100x above where it settles
 )
 STEP_KEY = "env_steps"
 
@@ -47,21 +47,21 @@ def ema(values: np.ndarray, alpha: float) -> np.ndarray:
   return out
 
 
-def plot(runs: dict, alpha: float = 0.01) -> Figure:
+def plot(runs: dict, alpha: float = 0.05) -> Figure:
   """The five-panel figure of `runs` ({name: metrics from load_metrics}); every run needs every panel's key."""
   for name, metrics in runs.items():
-    missing = [k for k, _ in PANELS if k not in metrics or not np.any(np.isfinite(metrics[k]))]
+    missing = [k for k, _, _ in PANELS if k not in metrics or not np.any(np.isfinite(metrics[k]))]
     if missing:
       raise KeyError(f"run {name!r} has no values for {missing} (keys present: {sorted(metrics)})")
   fig = Figure(figsize=(4 * len(PANELS), 3.6), layout="constrained")
   axes = fig.subplots(1, len(PANELS))
   for n, (name, metrics) in enumerate(runs.items()):
     color = f"C{n}"
-    for ax, (key, title) in zip(axes, PANELS):
+    for ax, (key, title, scale) in zip(axes, PANELS):
       x, y = metrics[STEP_KEY], metrics[key]
       ax.plot(x, y, color=color, alpha=0.2, lw=0.8)
       ax.plot(x, ema(y, alpha), color=color, lw=1.6, label=name)
-      ax.set(title=title, xlabel="env steps")
+      ax.set(title=title, xlabel="env steps", yscale=scale)
       ax.grid(alpha=0.3)
   axes[0].legend()
   return fig
@@ -71,7 +71,8 @@ def main(argv=None) -> None:
   parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   parser.add_argument("dirs", nargs="+", help="training workdirs, each with a metrics.jsonl")
   parser.add_argument("--out", default="ablation.png", help="output image")
-  parser.add_argument("--alpha", type=float, default=0.01, help="EMA weight of the newest value")
+  parser.add_argument("--alpha", type=float, default=0.05,
+                      help="EMA weight of the newest value (one point per train step: ~450 in a 90 M-step run)")
   args = parser.parse_args(argv)
   runs = {pathlib.Path(d).resolve().name: load_metrics(d) for d in args.dirs}
   if len(runs) != len(args.dirs):

@@ -21,6 +21,13 @@ def check_mode(mode: str, fixed_preference) -> None:
     raise ValueError(f"env.fixed_preference must be 3 non-negative weights (w_c, w_f, w_r), got {fixed_preference}")
 
 
+def constant(mode: str, fixed_preference) -> tuple | None:
+  """The one preference a non-MORL mode trains with; None for `morl` (preference-conditioned)."""
+  if mode == "morl":
+    return None
+  return tuple(float(w) for w in {"fixed": tuple(fixed_preference), "baseline": BASELINE, "sorl": SORL}[mode])
+
+
 def sample(rng: jax.Array, mode: str, fixed_preference) -> jax.Array:
   """Draws one preference [3]; `mode` is static (chosen when the env is built)."""
   if mode == "morl":
@@ -28,5 +35,4 @@ def sample(rng: jax.Array, mode: str, fixed_preference) -> jax.Array:
     w_c = jax.random.uniform(key_c, (), minval=0.0, maxval=2.0)
     w_r = jax.random.uniform(key_r, (), minval=1.0, maxval=2.0)
     return jnp.stack([w_c, 2.0 - w_c, w_r])
-  constant = {"fixed": tuple(fixed_preference), "baseline": BASELINE, "sorl": SORL}[mode]
-  return jnp.asarray(constant, dtype=jnp.float32)
+  return jnp.asarray(constant(mode, fixed_preference), dtype=jnp.float32)

@@ -278,10 +278,21 @@ def floats(n: int):
   return parse
 
 
+def choose_preference(policy: NumpyPolicy, asked, log=print) -> tuple:
+  """`asked` (default (1, 1, 1)), except for a policy trained with one preference only, which gets that one."""
+  if policy.trained_preference is None:
+    return (1.0, 1.0, 1.0) if asked is None else tuple(asked)
+  if asked is not None and tuple(asked) != policy.trained_preference:
+    log(f"this policy was trained with the preference {policy.trained_preference} only (not preference-"
+        f"conditioned); running it with that instead of {tuple(asked)}")
+  return policy.trained_preference
+
+
 def main(argv=None):
   parser = argparse.ArgumentParser(prog="python -m mjx_morl.sim2sim", description=__doc__.splitlines()[0])
   parser.add_argument("--policy", required=True, help="exported policy (.npz from mjx_morl.export)")
-  parser.add_argument("--preference", type=floats(3), default=(1.0, 1.0, 1.0), help="w_c,w_f,w_r")
+  parser.add_argument("--preference", type=floats(3), default=None,
+                      help="w_c,w_f,w_r (default 1,1,1; a baseline / SORL policy always gets its training one)")
   parser.add_argument("--command", type=floats(3), default=(0.0, 0.0, 0.0), help="v_x,v_y,w_z (heading frame)")
   parser.add_argument("--force", type=floats(2), default=(0.0, 0.0), help="F_x,F_y in N (world frame, trunk)")
   parser.add_argument("--torque", type=float, default=0.0, help="yaw torque tau_z in N m")
@@ -290,7 +301,8 @@ def main(argv=None):
   parser.add_argument("--video", default=None, help="mp4 path (offscreen rendering with EGL or OSMesa)")
   args = parser.parse_args(argv)
   policy = NumpyPolicy.load(args.policy)
-  result = run(policy, preference=args.preference, command=args.command, force=args.force, torque_z=args.torque,
+  preference = choose_preference(policy, args.preference)
+  result = run(policy, preference=preference, command=args.command, force=args.force, torque_z=args.torque,
                seconds=args.seconds, terrain=args.terrain, video=args.video)
   print(report(result, args.command, args.force, args.torque))
   return result

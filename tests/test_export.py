@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mjx_morl import config as config_lib
-from mjx_morl import export, networks, rewards
+from mjx_morl import export, networks, rewards, sim2sim
 from mjx_morl.envs import t1
 from mjx_morl.inference import NumpyPolicy
 
@@ -268,3 +268,20 @@ def test_cli_exports_what_restore_policy_returns(params, smoke_config, tmp_path,
   export.main([f"--workdir={tmp_path}", f"--out={out}", "--step=7"])
   assert calls == [(str(tmp_path), 7)]
   assert NumpyPolicy.load(out).joint_names == tuple(smoke_config.env.joint_names)
+
+
+@pytest.mark.parametrize("mode, expected", [("morl", None), ("baseline", (2.0, 0.0, 1.0)), ("sorl", (1.0, 1.0, 1.0)),
+                                            ("fixed", (0.5, 1.5, 2.0))])
+def test_export_records_the_training_preference_and_deploy_tools_use_it(params, smoke_config, tmp_path, mode,
+                                                                        expected):
+  config = smoke_config.copy_and_resolve_references()
+  config.env.mode, config.env.fixed_preference = mode, (0.5, 1.5, 2.0)
+  export.export_policy(config, params, tmp_path / "p.npz")
+  policy = NumpyPolicy.load(tmp_path / "p.npz")
+  assert policy.trained_preference == expected
+  notes = []
+  chosen = sim2sim.choose_preference(policy, (0.0, 2.0, 1.0), log=notes.append)
+  if expected is None:  # a MORL policy takes what it is asked, (1, 1, 1) by default
+    assert chosen == (0.0, 2.0, 1.0) and sim2sim.choose_preference(policy, None) == (1.0, 1.0, 1.0) and not notes
+  else:
+    assert chosen == expected and "trained with the preference" in notes[0]

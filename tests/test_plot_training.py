@@ -9,7 +9,7 @@ from mjx_morl import plot_training
 
 def _write_run(path, n=30, drop=()):
   path.mkdir(parents=True)
-  keys = [k for k, _ in plot_training.PANELS] + ["loss/force_reconstruction"]
+  keys = [k for k, _, _ in plot_training.PANELS] + ["loss/force_reconstruction"]
   with open(path / "metrics.jsonl", "w") as f:
     for i in range(n):
       f.write(json.dumps({"env_steps": 100 * i, **{k: float(i) for k in keys if k not in drop}}) + "\n")
@@ -29,7 +29,8 @@ def test_cli_draws_two_runs(tmp_path):
   assert out.stat().st_size > 0
   fig = plot_training.plot({n: plot_training.load_metrics(tmp_path / n) for n in ("MORL", "SORL")})
   axes = fig.get_axes()
-  assert [a.get_title() for a in axes] == [t for _, t in plot_training.PANELS]
+  assert [a.get_title() for a in axes] == [t for _, t, _ in plot_training.PANELS]
+  assert [a.get_yscale() for a in axes] == [s for _, _, s in plot_training.PANELS]
   assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["MORL", "SORL"]
   assert len(axes[0].lines) == 4  # raw + smoothed per run
 

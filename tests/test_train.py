@@ -114,6 +114,32 @@ def test_max_calls_then_resume_equals_uninterrupted(smoke_config, built, uninter
   _assert_same_run(jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet)), uninterrupted[1])
 
 
+def _size(path) -> int:
+  return sum(os.path.getsize(os.path.join(root, f)) for root, _, files in os.walk(path) for f in files)
+
+
+def test_checkpoint_without_env_states_is_small_and_resumes_with_fresh_episodes(
+    smoke_config, built, uninterrupted, tmp_path):
+  cfg = smoke_config.copy_and_resolve_references()
+  cfg.run.checkpoint_env_states = False
+  workdir, full = str(tmp_path / "light"), str(tmp_path / "full")
+  saved = jax.device_get(train.run(cfg, workdir, max_calls=1, built=built, log=quiet))
+  train.run(smoke_config, full, max_calls=1, built=built, log=quiet)
+  env_bytes = sum(x.nbytes for x in jax.tree.leaves(saved.env_state))
+  assert _size(checkpoint.directory(full)) - _size(checkpoint.directory(workdir)) > 0.5 * env_bytes
+  with pytest.raises(checkpoint.CheckpointError, match="holds no env states"):
+    checkpoint.restore(workdir, built.template, built.sharding)
+
+  messages = []
+  resumed = jax.device_get(train.run(cfg, workdir, max_calls=0, built=built, log=messages.append))
+  assert any("fresh episodes" in m for m in messages)
+  for name in ("params", "opt_state", "rng", "env_steps", "iteration", "learning_rate", "curriculum"):
+    _assert_same_run(getattr(resumed, name), getattr(saved, name))
+  np.testing.assert_array_equal(resumed.env_state.info.step, 0)  # every episode starts afresh
+  finished = jax.device_get(train.run(cfg, workdir, built=built, log=quiet))
+  assert int(finished.env_steps) == int(uninterrupted[1].env_steps)
+
+
 def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(smoke_config, built, tmp_path):
   workdir = str(tmp_path)
   with pytest.raises(train.Diverged, match="Non-finite loss.*last good checkpoint \\(1\\)"):
