@@ -71,6 +71,9 @@ def get_config() -> ml_collections.ConfigDict:
       no_force_probability=0.3,  # intervals with no force at all (learn to stop when released)
       no_torque_probability=0.5,
       force_curriculum_end=0.5,  # curriculum level at which the force range reaches its end value
+      # > 0: force and torque bounds grow from 0 until this level (not in the paper, which starts at +-50 N;
+      # standing is an actively balanced skill for the T1, see docs/RESULTS.md). 0: off.
+      force_warmup=0.0,
       push_interval_s=(4.0, 8.0),
       push_velocity=(0.0, 0.6),  # max velocity impulse (m/s) at curriculum 0 and 1
       terrain_switch=0.5,  # curriculum level from which terrain=curriculum is rough

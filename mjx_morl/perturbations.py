@@ -1,7 +1,7 @@
 """External forces, pushes, terrain and domain randomization as pure functions over their own state.
 
 The curriculum level c in [0, 1] (training progress, driven by the trainer) sets the force range
-(wide -> narrow, as in the paper), the push strength (0 -> max) and the terrain (flat -> rough).
+(wide -> narrow, as in the paper; optionally scaled up from 0 over the first `force_warmup` of c), the push strength (0 -> max) and the terrain (flat -> rough).
 """
 from typing import NamedTuple
 
@@ -26,8 +26,10 @@ class Wrench:
 def sample_wrench(rng: jax.Array, cfg, level: jax.Array, ctrl_dt: float) -> Wrench:
   """Draws a horizontal force and a yaw torque for the next interval (or none)."""
   keys = dict(zip(("force", "torque", "none", "no_torque", "timer"), jax.random.split(rng, 5)))
-  force_bound = interpolate(cfg.force_range, level / cfg.force_curriculum_end)
-  torque_bound = interpolate(cfg.torque_range, level / cfg.force_curriculum_end)
+  # An optional warm-up first scales the bounds up from 0, so the policy can learn to balance unpushed.
+  warmup = jnp.clip(level / cfg.force_warmup, 0.0, 1.0) if cfg.force_warmup > 0 else 1.0
+  force_bound = warmup * interpolate(cfg.force_range, level / cfg.force_curriculum_end)
+  torque_bound = warmup * interpolate(cfg.torque_range, level / cfg.force_curriculum_end)
   force_xy = jax.random.uniform(keys["force"], (2,), minval=-1.0, maxval=1.0) * force_bound
   torque_z = jax.random.uniform(keys["torque"], (), minval=-1.0, maxval=1.0) * torque_bound
   active = jax.random.uniform(keys["none"]) >= cfg.no_force_probability

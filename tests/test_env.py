@@ -130,6 +130,7 @@ def _config():
     (lambda c: c.env.update(dict(joint_names=t1_config.LEG_JOINTS[::-1])), "joint_names"),
     (lambda c: c.env.update(dict(terrain="ice")), "env.terrain"),
     (lambda c: c.env.update(dict(ctrl_dt=0.015)), "ctrl_dt"),
+    (lambda c: c.perturb.update(dict(force_warmup=1.5)), "force_warmup"),
     (lambda c: c.reward.scales.update(dict(survival=0.0)) or c.reward.update(dict(
         scales=dict(c.reward.scales, feet_flap=1.0))), "feet_flap"),
 ])

@@ -45,3 +45,15 @@ def test_force_range_curriculum_and_release(smoke_config, level, bound):
   assert t.min() >= round(cfg.force_interval_s[0] / 0.02) and t.max() <= round(cfg.force_interval_s[1] / 0.02)
   tz = np.asarray(wrench.torque)
   assert np.all(tz[:, :2] == 0) and np.abs(tz[:, 2]).max() <= perturbations.interpolate(cfg.torque_range, level) + 1e-5
+
+
+@pytest.mark.parametrize("level,scale", [(0.0, 0.0), (0.05, 0.5), (0.1, 1.0), (0.3, 1.0)])
+def test_force_warmup_scales_the_bounds_up_from_zero(smoke_config, level, scale):
+  cfg = smoke_config.perturb.copy_and_resolve_references()
+  keys = jax.random.split(jax.random.PRNGKey(3), N)
+  sample = lambda c: jax.vmap(lambda k: perturbations.sample_wrench(k, c, jnp.asarray(level), 0.02))(keys)
+  plain = sample(cfg)
+  cfg.force_warmup = 0.1
+  warmed = sample(cfg)
+  np.testing.assert_allclose(warmed.force, scale * np.asarray(plain.force), rtol=1e-5, atol=1e-5)
+  np.testing.assert_allclose(warmed.torque, scale * np.asarray(plain.torque), rtol=1e-5, atol=1e-5)

@@ -453,4 +453,6 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
     raise ValueError(f"env.kp and env.kd need one gain per joint ({n}); got {len(env_cfg.kp)} and {len(env_cfg.kd)}")
   if perturb_cfg.force_curriculum_end <= 0:
     raise ValueError("perturb.force_curriculum_end must be > 0")
+  if not 0 <= perturb_cfg.force_warmup <= 1:
+    raise ValueError(f"perturb.force_warmup must be in [0, 1] (0: off), got {perturb_cfg.force_warmup}")
 
