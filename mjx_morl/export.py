@@ -16,8 +16,7 @@ import ml_collections
 import numpy as np
 
 from mjx_morl import config as config_lib
-from mjx_morl import preferences
-from mjx_morl import inference, networks, rewards
+from mjx_morl import inference, networks, preferences, rewards
 from mjx_morl.envs import t1
 
 

@@ -1,7 +1,8 @@
 """External forces, pushes, terrain and domain randomization as pure functions over their own state.
 
 The curriculum level c in [0, 1] (training progress, driven by the trainer) sets the force range
-(wide -> narrow, as in the paper; optionally scaled up from 0 over the first `force_warmup` of c), the push strength (0 -> max) and the terrain (flat -> rough).
+(wide -> narrow, as in the paper; optionally scaled up from 0 over the first `force_warmup` of c), the push
+strength (0 -> max) and the terrain (flat -> rough).
 """
 from typing import NamedTuple
 

@@ -18,7 +18,7 @@ import mujoco
 import mujoco.viewer
 import numpy as np
 
-from mjx_morl import sim2sim
+from mjx_morl import robot, sim2sim
 from mjx_morl.inference import NumpyPolicy
 
 # GLFW key codes, as the viewer's key_callback receives them.
@@ -87,13 +87,6 @@ def describe_pull(force: np.ndarray, velocity: np.ndarray) -> str:
           f"velocity (v_x {velocity[0]:+.2f}, v_y {velocity[1]:+.2f}, w_z {velocity[2]:+.2f})")
 
 
-def follow(viewer, trunk: int) -> None:
-  """Points the viewer's camera at the trunk and keeps it there as the robot walks."""
-  viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-  viewer.cam.trackbodyid = trunk
-  viewer.cam.distance, viewer.cam.elevation, viewer.cam.azimuth = 3.0, -15.0, 135.0
-
-
 def check_display(environ=os.environ, platform=sys.platform) -> None:
   """Fails with what to do instead when there is no screen to open the viewer on (GLFW only says it can't start)."""
   if platform.startswith("linux") and not (environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY")):
@@ -122,7 +115,7 @@ def play(policy: NumpyPolicy, preference, terrain: str) -> None:
   policy.reset()
   last_report = 0.0
   with mujoco.viewer.launch_passive(model, data, key_callback=on_key) as viewer:
-    follow(viewer, ids.trunk)
+    sim2sim.track_trunk(viewer.cam, ids.trunk, elevation=-15.0)
     while viewer.is_running():
       start = time.perf_counter()
       controls = state["controls"]
@@ -130,8 +123,7 @@ def play(policy: NumpyPolicy, preference, terrain: str) -> None:
         sim2sim.control_step(model, data, ids, policy, np.asarray(controls.command), np.asarray(controls.preference))
         if sim2sim.trunk_height(model, data, ids) < policy.metadata["terminate_height"]:
           print("fell: back to the home pose")
-          mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
-          mujoco.mj_forward(model, data)
+          sim2sim.to_home(model, data)
           policy.reset()
       viewer.sync()  # also applies the mouse perturbation to xfrc_applied for the next control step
       pull = data.xfrc_applied[:, :3].sum(axis=0)
@@ -146,7 +138,7 @@ def main(argv=None):
   parser.add_argument("--policy", required=True, help="exported policy (.npz from mjx_morl.export)")
   parser.add_argument("--preference", type=sim2sim.floats(3), default=None,
                       help="initial w_c,w_f,w_r (default 1,1,1; a baseline / SORL policy always gets its training one)")
-  parser.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+  parser.add_argument("--terrain", choices=tuple(robot.SCENES), default="flat")
   args = parser.parse_args(argv)
   policy = NumpyPolicy.load(args.policy)
   play(policy, sim2sim.choose_preference(policy, args.preference), args.terrain)

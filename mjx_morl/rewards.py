@@ -41,7 +41,7 @@ def scalarize(reward: jax.Array, preference: jax.Array, dt: float) -> jax.Array:
 def ppo_reward(reward: jax.Array, preference: jax.Array, dt: float, only_positive: bool) -> jax.Array:
   """The scalar PPO reward: `scalarize`, clipped at 0 when `only_positive` (Booster Gym's
   `only_positive_rewards`). Unclipped, a falling robot's penalties (r_r of about -6.6 /s) outweigh its task
-  rewards, so ending the episode early pays and the first tens of millions of steps are spent falling."""
+  rewards, so ending an episode early would pay."""
   total = scalarize(reward, preference, dt)
   return jnp.maximum(total, 0.0) if only_positive else total
 

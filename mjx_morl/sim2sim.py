@@ -83,9 +83,21 @@ def make_world(policy: NumpyPolicy, terrain: str) -> tuple[mujoco.MjModel, mujoc
   model = robot.load_model(terrain)
   model.opt.timestep = policy.sim_dt
   data = mujoco.MjData(model)
+  to_home(model, data)
+  return model, data, RobotIndices(model, policy.joint_names)
+
+
+def to_home(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+  """Puts the robot back in the `home` keyframe, standing on the ground."""
   mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
   mujoco.mj_forward(model, data)
-  return model, data, RobotIndices(model, policy.joint_names)
+
+
+def track_trunk(camera: mujoco.MjvCamera, trunk: int, elevation: float) -> None:
+  """Makes `camera` follow the trunk from 3 m, looking from the front left."""
+  camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+  camera.trackbodyid = trunk
+  camera.distance, camera.azimuth, camera.elevation = 3.0, 135.0, elevation
 
 
 def control_step(model, data, ids: RobotIndices, policy: NumpyPolicy, command, preference) -> None:
@@ -210,9 +222,7 @@ class Recorder:
     self._scene = mujoco.MjvScene(model, maxgeom=2000)
     self._option, self._perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
     self._camera = mujoco.MjvCamera()
-    self._camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    self._camera.trackbodyid = ids.trunk
-    self._camera.distance, self._camera.azimuth, self._camera.elevation = 3.0, 135.0, -30.0
+    track_trunk(self._camera, ids.trunk, elevation=-30.0)
     self._every = max(1, int(round(1.0 / (fps * control_dt))))
     self._writer = imageio.get_writer(path, fps=1.0 / (self._every * control_dt), macro_block_size=2)
 

@@ -60,19 +60,18 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
   log(f"devices: {jax.devices()}")
   log(f"sizes: {sizes}")
   resume_step = checkpoint.latest_step(workdir)
-  if resume_step is not None:  # refuse before compiling anything
-    config_lib.check_resumable(checkpoint.load_config(workdir, resume_step), cfg)
+  saved_cfg = None if resume_step is None else checkpoint.load_config(workdir, resume_step)
+  if saved_cfg is not None:  # refuse before compiling anything
+    config_lib.check_resumable(saved_cfg, cfg)
   built = setup(cfg) if built is None else built
-  if resume_step is None:
+  if saved_cfg is None:
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
-  elif checkpoint.holds_env_states(checkpoint.load_config(workdir, resume_step)):
-    state, _ = checkpoint.restore(workdir, built.template, built.sharding, resume_step)
-    log(f"resumed from checkpoint {resume_step} ({int(state.env_steps)} env steps)")
   else:
-    state, _ = checkpoint.restore(workdir, built.template, built.sharding, resume_step,
-                                  env_state=_fresh_env_state(cfg, built, resume_step))
-    log(f"resumed from checkpoint {resume_step} ({int(state.env_steps)} env steps) with fresh episodes: it holds "
-        f"no env states (run.checkpoint_env_states=False)")
+    fresh = (None if checkpoint.holds_env_states(saved_cfg)
+             else _fresh_env_state(cfg, built, resume_step * sizes.env_steps_per_train_step, resume_step))
+    state, _ = checkpoint.restore(workdir, built.template, built.sharding, resume_step, env_state=fresh)
+    log(f"resumed from checkpoint {resume_step} ({int(state.env_steps)} env steps)" + (
+        "" if fresh is None else " with fresh episodes: it holds no env states (run.checkpoint_env_states=False)"))
   os.makedirs(workdir, exist_ok=True)
   with open(os.path.join(workdir, "config.json"), "w") as f:
     f.write(config_lib.to_json(cfg))
@@ -81,10 +80,9 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
   return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log)
 
 
-def _fresh_env_state(cfg, built: Setup, resume_step: int):
-  """New episodes for all envs at the curriculum level of `resume_step`, placed like the train state's."""
-  level = jnp.clip(resume_step * config_lib.derived_sizes(cfg, jax.device_count()).env_steps_per_train_step
-                   / cfg.num_timesteps, 0.0, 1.0)
+def _fresh_env_state(cfg, built: Setup, env_steps: int, resume_step: int):
+  """New episodes for all envs at the curriculum level of `env_steps`, placed like the train state's."""
+  level = jnp.clip(env_steps / cfg.num_timesteps, 0.0, 1.0)
   keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(cfg.seed), resume_step), cfg.num_envs)
   reset = jax.jit(jax.vmap(built.env.reset, in_axes=(0, None)), out_shardings=built.sharding.env_state)
   return reset(keys, level)
