@@ -27,6 +27,10 @@ def get_config() -> ml_collections.ConfigDict:
       joint_names=LEG_JOINTS,
       sim_dt=0.002,
       ctrl_dt=0.02,
+      # Newton solver iterations and line-search iterations per physics step, the main cost knob of MJX-JAX
+      # (the robot file's 3 / 5; 1 / 4 runs the env step ~1.5x faster, see docs/RESULTS.md).
+      solver_iterations=3,
+      ls_iterations=5,
       episode_length_s=20.0,
       history_length=10,  # actor frames stacked for the encoder (0.2 s)
       action_scale=0.25,  # joint target = default pose + action_scale * action

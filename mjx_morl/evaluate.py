@@ -38,7 +38,7 @@ from flax import struct
 from mjx_morl import evaluation_plots, networks, pareto, preferences
 from mjx_morl.envs.t1 import T1Env
 
-PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance")
+PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance", "release")
 BATCH_MULTIPLE = 8
 EUM_WEIGHTS = 11  # evenly spaced 2-D weights for the expected utility
 TRADEOFF_WEIGHTS = tuple(np.round(np.arange(0.0, 2.01, 0.1), 1))  # w_c; w_f = 2 - w_c
@@ -519,6 +519,63 @@ def compliance(policy: Policy, baseline: Policy | None = None, *, preference=(0.
 def _smallest(trials, threshold):
   moving = [t["magnitude"] for t in trials if t["response"] >= threshold and not t["fell"]]
   return min(moving) if moving else None
+
+
+# ---------------------------------------------------------------------------------------- release
+RELEASE_DIRECTIONS = {"+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
+
+
+def release(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.0, 2.0), forces=(10.0, 20.0),
+            directions=tuple(RELEASE_DIRECTIONS), w_r=1.0, hold_s=3.0, after_s=3.0, threshold=0.15, within_s=1.5,
+            seed=0) -> Report:
+  """Coming to rest: zero command, a constant force held for `hold_s`, then released for `after_s`.
+
+  Per trial the settle time is how long after the release the planar speed takes to fall below `threshold` for
+  good (NaN if it is still above at the end, or the robot fell); the trial is at rest when that is <= `within_s`.
+  """
+  setups = [(f"{f:g} N {d}", f * np.asarray(RELEASE_DIRECTIONS[d])) for f in forces for d in directions]
+  sweep = [(w, 2.0 - w, w_r) for w in weights]
+  rows, traces = [], []
+  for role, pol in _policies(policy, baseline).items():
+    ev = evaluator(pol.config)
+    trials = [(p, s) for p in ev.preferences(sweep) for s in setups]
+    hold, steps = _steps(hold_s, ev.env.dt), _steps(hold_s + after_s, ev.env.dt)
+    force = np.zeros((steps, len(trials), 2), np.float32)
+    force[:hold] = np.array([s[1] for _, s in trials], np.float32)
+    base = constant_schedule([p for p, _ in trials], np.zeros((len(trials), 3)), force[0], np.zeros(len(trials)),
+                             steps)
+    trace = ev.rollout(pol.params, base.replace(force=force), seed)
+    speed = np.linalg.norm(trace.velocity[..., :2], axis=-1)  # [T, B]
+    settle = settle_time(speed[hold:], threshold, ev.env.dt)
+    fell = trace.fall.max(axis=0) > 0
+    settle[fell] = np.nan
+    before = speed[max(0, hold - _steps(0.5, ev.env.dt)):hold].mean(axis=0)
+    rows += [dict(policy=role, condition=s[0], w_c=float(p[0]), w_f=float(p[1]), w_r=float(p[2]),
+                  speed_before_release=float(before[i]), settle_s=float(settle[i]),
+                  at_rest=bool(settle[i] <= within_s), fell=bool(fell[i])) for i, (p, s) in enumerate(trials)]
+    traces += [dict(policy=role, condition=s[0], w_c=float(p[0]), t=round((j + 1 - hold) * ev.env.dt, 4),
+                    speed=float(speed[j, i])) for i, (p, s) in enumerate(trials) for j in range(steps)]
+  summary = dict(
+      protocol="release", settings=dict(weights=list(weights), forces=list(forces), directions=list(directions),
+                                        w_r=w_r, hold_s=hold_s, after_s=after_s, threshold=threshold,
+                                        within_s=within_s, seed=seed),
+      names={role: p.name for role, p in _policies(policy, baseline).items()},
+      at_rest={role: _release_counts([r for r in rows if r["policy"] == role]) for role in _policies(policy, baseline)})
+  return Report("release", {"release": rows, "release_traces": traces}, summary,
+                {"release": evaluation_plots.release(traces, threshold, within_s)}, {})
+
+
+def settle_time(speed: np.ndarray, threshold: float, dt: float) -> np.ndarray:
+  """[B] seconds until `speed` [T, B] stays below `threshold` to the end (0 if always below; NaN if never)."""
+  above = speed >= threshold
+  last = np.where(above.any(axis=0), speed.shape[0] - 1 - np.argmax(above[::-1], axis=0), -1)
+  return np.where(above[-1], np.nan, (last + 1) * dt).astype(np.float64)
+
+
+def _release_counts(rows) -> dict:
+  settled = [r["settle_s"] for r in rows if np.isfinite(r["settle_s"])]
+  return dict(trials=len(rows), at_rest=sum(r["at_rest"] for r in rows), fell=sum(r["fell"] for r in rows),
+              max_settle_s=max(settled) if settled else None)
 
 
 # -------------------------------------------------------------------------------------------- CLI

@@ -106,6 +106,24 @@ def compliance(rows, axes) -> Figure:
   return fig
 
 
+def release(traces, threshold, within_s) -> Figure:
+  """Planar speed around the release (t = 0) of every trial, one panel per role."""
+  roles = list(dict.fromkeys(t["policy"] for t in traces))
+  fig = Figure(figsize=(6 * len(roles), 4), layout="constrained")
+  cmap = _colormap()
+  for ax, role in zip(np.atleast_1d(fig.subplots(1, len(roles))), roles):
+    for (_, condition, w_c), pts in group_by([t for t in traces if t["policy"] == role],
+                                             ("policy", "condition", "w_c")).items():
+      ax.plot([p["t"] for p in pts], [p["speed"] for p in pts], lw=0.8, color=cmap(w_c / 2.0))
+    ax.axhline(threshold, color="r", lw=0.8, label=f"{threshold:g} m/s")
+    ax.axvline(0.0, color="k", lw=0.8, label="release")
+    ax.axvline(within_s, color="k", ls="--", lw=0.8, label=f"release + {within_s:g} s")
+    ax.set(xlabel="t after release [s]", ylabel="planar speed [m/s]", title=f"release, {role} (colour: w_c)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+  return fig
+
+
 def _colormap():
   from matplotlib import colormaps  # pylint: disable=import-outside-toplevel
   return colormaps["viridis"]

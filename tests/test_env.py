@@ -131,6 +131,7 @@ def _config():
     (lambda c: c.env.update(dict(terrain="ice")), "env.terrain"),
     (lambda c: c.env.update(dict(ctrl_dt=0.015)), "ctrl_dt"),
     (lambda c: c.perturb.update(dict(force_warmup=1.5)), "force_warmup"),
+    (lambda c: c.env.update(dict(solver_iterations=0)), "solver_iterations"),
     (lambda c: c.reward.scales.update(dict(survival=0.0)) or c.reward.update(dict(
         scales=dict(c.reward.scales, feet_flap=1.0))), "feet_flap"),
 ])
@@ -140,6 +141,16 @@ def test_bad_config_values_raise_clear_errors(edit, message):
   edit(c)
   with pytest.raises(ValueError, match=message):
     t1.T1Env(c.env, c.reward, c.perturb)
+
+
+def test_solver_iterations_reach_the_mjx_model():
+  c = _config()
+  c.env.update(dict(solver_iterations=1, ls_iterations=4))
+  env = t1.T1Env(c.env, c.reward, c.perturb)
+  assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (1, 4)
+  assert (env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations) == (1, 4)
+  default = t1_config.get_config().env
+  assert robot.load_model("flat").opt.iterations == default.solver_iterations  # the config states the file's value
 
 
 def test_curriculum_scene_switches_ground_without_rebuilding():

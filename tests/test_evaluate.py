@@ -123,6 +123,27 @@ def test_compliance_smallest_force(policy, tmp_path):
   np.testing.assert_allclose(summary["pareto"]["policy"][0]["reference_point"], [-2 * 0.9 ** 2] * 2, rtol=1e-5)
 
 
+def test_settle_time_synthetic():
+  speed = np.array([[0.5, 0.1, 0.5], [0.2, 0.1, 0.1], [0.1, 0.3, 0.2], [0.05, 0.1, 0.2]])  # [T=4, B=3]
+  # Last step above 0.15: t=1 (settled after 2 steps), never (0), still above at the end (NaN).
+  np.testing.assert_allclose(evaluate.settle_time(speed, 0.15, 0.5), [1.0, 1.5, np.nan])
+  np.testing.assert_allclose(evaluate.settle_time(speed[:, :1] * 0.0, 0.15, 0.5), [0.0])
+
+
+def test_release_protocol(policy, tmp_path):
+  report = evaluate.release(policy, None, weights=(0.0, 2.0), forces=(20.0,), directions=("+x", "-y"),
+                            hold_s=0.16, after_s=0.14, threshold=1e-6, within_s=0.1)
+  paths = evaluate.write_report(report, tmp_path)
+  assert sorted(p.name for p in paths) == ["release.csv", "release.json", "release.png", "release_traces.csv"]
+  rows, traces = _read(tmp_path / "release.csv"), _read(tmp_path / "release_traces.csv")
+  assert len(rows) == 4 and len(traces) == 4 * 15
+  assert [float(t["t"]) for t in traces[:15]][6:9] == [-0.02, 0.0, 0.02]  # 8 steps held (the 8th ends at 0), 7 after
+  for r in rows:  # a robot never stops to 1e-6 m/s: settle is NaN, none at rest
+    assert r["settle_s"] == "nan" and r["at_rest"] == "False"
+  summary = json.loads((tmp_path / "release.json").read_text())
+  assert summary["at_rest"]["policy"]["trials"] == 4 and summary["at_rest"]["policy"]["at_rest"] == 0
+
+
 def test_fixed_preference_policies_are_fed_their_own(smoke_config):
   baseline = smoke_config.copy_and_resolve_references()
   baseline.env.mode = "baseline"
