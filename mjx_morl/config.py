@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import ml_collections
 
+from configs import t1 as t1_config
+
 # Fields that may change when a run is resumed: how long it runs and how the host loop logs and saves.
 # Everything else changes what is computed, so a resume with another value would not continue the same run.
 RESUMABLE = ("num_timesteps", "run.")
@@ -112,10 +114,24 @@ def to_json(cfg: ml_collections.ConfigDict) -> str:
 
 
 def from_json(text: str) -> ml_collections.ConfigDict:
-  """The locked config of `to_json`'s output; JSON lists come back as the tuples the config files use."""
-  cfg = ml_collections.ConfigDict(_tuples(json.loads(text)))
+  """The locked config of `to_json`'s output; JSON lists come back as the tuples the config files use.
+
+  A config stored before a field was added to `configs/t1.py` gets that field at its default there, so older
+  checkpoints and exports still load: a new field's default must keep the behaviour from before it existed.
+  """
+  cfg = ml_collections.ConfigDict(_with_defaults(_tuples(json.loads(text)), t1_config.get_config().to_dict()))
   cfg.lock()
   return cfg
+
+
+def _with_defaults(stored: dict, defaults: dict) -> dict:
+  out = dict(stored)
+  for key, value in defaults.items():
+    if key not in out:
+      out[key] = value
+    elif isinstance(value, dict) and isinstance(out[key], dict) and key != "scales":  # the terms are the run's own
+      out[key] = _with_defaults(out[key], value)
+  return out
 
 
 def _tuples(node):

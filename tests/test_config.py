@@ -1,9 +1,12 @@
 """Config loading, validation messages, derived sizes, JSON round trip and the resume compatibility check."""
+import json
 import os
 
 import pytest
 
 from mjx_morl import config as config_lib
+from mjx_morl import export
+from mjx_morl.envs import t1
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMOKE = os.path.join(ROOT, "configs", "smoke.py")
@@ -59,6 +62,23 @@ def test_json_round_trip():
   assert config_lib.to_json(back) == config_lib.to_json(cfg)
   assert back.network.encoder_hidden == tuple(cfg.network.encoder_hidden)
   assert config_lib.incompatible_keys(cfg, back) == []
+
+
+def test_stored_configs_from_before_a_field_get_its_default():
+  stored = json.loads(config_lib.to_json(config_lib.load(SMOKE)))
+  del stored["perturb"]["force_warmup"], stored["env"]["solver_iterations"]
+  del stored["reward"]["scales"]["feet_swing"]  # a run's reward terms are its own: not filled in
+  back = config_lib.from_json(json.dumps(stored))
+  assert back.perturb.force_warmup == 0.0 and back.env.solver_iterations == 3
+  assert "feet_swing" not in back.reward.scales
+  assert back.num_envs == 4  # stored values stay
+
+
+def test_shipped_policies_load_and_build_their_env():
+  for name in ("t1_morl", "t1_baseline"):
+    cfg, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
+    env = t1.T1Env(cfg.env, cfg.reward, cfg.perturb, evaluation=True)
+    assert env.action_size == 12
 
 
 def test_resume_compatibility():

@@ -89,9 +89,7 @@ class T1Env:
     self.mj_model = robot.load_model(env_cfg.terrain)
     opt = self.mj_model.opt
     opt.timestep = env_cfg.sim_dt
-    # Configs stored before these fields existed trained with the robot file's values, which stay then.
-    opt.iterations = env_cfg.get("solver_iterations", opt.iterations)
-    opt.ls_iterations = env_cfg.get("ls_iterations", opt.ls_iterations)
+    opt.iterations, opt.ls_iterations = env_cfg.solver_iterations, env_cfg.ls_iterations
     self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
     self.dt = env_cfg.ctrl_dt
     self.n_substeps = int(round(env_cfg.ctrl_dt / env_cfg.sim_dt))
@@ -450,7 +448,7 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
   ratio = env_cfg.ctrl_dt / env_cfg.sim_dt
   if env_cfg.sim_dt <= 0 or abs(ratio - round(ratio)) > 1e-6:
     raise ValueError(f"env.ctrl_dt ({env_cfg.ctrl_dt}) must be a positive multiple of env.sim_dt ({env_cfg.sim_dt})")
-  if env_cfg.get("solver_iterations", 1) < 1 or env_cfg.get("ls_iterations", 1) < 1:
+  if env_cfg.solver_iterations < 1 or env_cfg.ls_iterations < 1:
     raise ValueError(f"env.solver_iterations and env.ls_iterations must be >= 1, got "
                      f"{env_cfg.solver_iterations} and {env_cfg.ls_iterations}")
   if env_cfg.history_length < 1:
