@@ -1,4 +1,5 @@
-"""The paper's experiments (Sec. IV) as batched evaluation protocols, with their Pareto metrics.
+"""The paper's experiments (Sec. IV) as batched evaluation protocols, with their Pareto metrics, plus `release`
+(coming to rest after a force is released, which the paper does not measure).
 
     python -m mjx_morl.evaluate --workdir=DIR | --policy=FILE.npz --protocol=NAME [--out=DIR]
         [--baseline=DIR|FILE.npz] [--trials=N] [--duration_s=S] [--steady_s=S] [--seed=N]

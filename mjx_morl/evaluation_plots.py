@@ -112,8 +112,7 @@ def release(traces, threshold, within_s) -> Figure:
   fig = Figure(figsize=(6 * len(roles), 4), layout="constrained")
   cmap = _colormap()
   for ax, role in zip(np.atleast_1d(fig.subplots(1, len(roles))), roles):
-    for (_, condition, w_c), pts in group_by([t for t in traces if t["policy"] == role],
-                                             ("policy", "condition", "w_c")).items():
+    for (_, w_c), pts in group_by([t for t in traces if t["policy"] == role], ("condition", "w_c")).items():
       ax.plot([p["t"] for p in pts], [p["speed"] for p in pts], lw=0.8, color=cmap(w_c / 2.0))
     ax.axhline(threshold, color="r", lw=0.8, label=f"{threshold:g} m/s")
     ax.axvline(0.0, color="k", lw=0.8, label="release")

@@ -150,7 +150,8 @@ def test_solver_iterations_reach_the_mjx_model():
   assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (1, 4)
   assert (env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations) == (1, 4)
   default = t1_config.get_config().env
-  assert robot.load_model("flat").opt.iterations == default.solver_iterations  # the config states the file's value
+  file_opt = robot.load_model("flat").opt  # the config states the file's values
+  assert (file_opt.iterations, file_opt.ls_iterations) == (default.solver_iterations, default.ls_iterations)
 
 
 def test_curriculum_scene_switches_ground_without_rebuilding():
