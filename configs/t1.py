@@ -51,6 +51,11 @@ def get_config() -> ml_collections.ConfigDict:
       # Clip the scalar PPO reward dt * w . r at 0 (Booster Gym's only_positive_rewards): falling then never pays.
       # Needs the scalar critic (a clipped sum is no sum of per-objective values).
       only_positive=True,
+      # The penalties of r_r (negative scales) are scaled by `start` at curriculum 0, growing to full at `end`
+      # (a curriculum level). While the robot still falls, the full penalties (~-6 per step) make 98 % of the
+      # scalar rewards negative, so only_positive zeroes nearly all of them and nothing is learnt (see
+      # docs/RESULTS.md). (1.0, 0.0): full penalties throughout.
+      penalty_curriculum=(0.1, 0.25),
       tracking_sigma=0.25,
       velocity_filter=0.1,  # EMA weight of the newest base velocity in the tracking terms
       yaw_tracking_weight=0.5,  # yaw term relative to the planar one inside r_c and r_f
@@ -101,6 +106,7 @@ def get_config() -> ml_collections.ConfigDict:
   c.ppo = ml_collections.ConfigDict(dict(
       unroll_length=24, num_minibatches=4, num_updates_per_batch=5,
       learning_rate=1e-3, lr_schedule="adaptive_kl", desired_kl=0.01,  # lr_schedule: fixed | adaptive_kl
+      value_learning_rate=1e-3,  # critic and decoder: fixed, outside the KL schedule (see mjx_morl/ppo.py)
       discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2, entropy_cost=0.01, value_loss_coef=1.0,
       max_grad_norm=1.0, reconstruction_coef=1.0, force_reconstruction_coef=1.0,
   ))

@@ -34,6 +34,10 @@ from mjx_morl.envs import t1
 FORCE = t1.PRIVILEGED_SLICES["force"]
 LR_BOUNDS = (1e-5, 1e-2)  # adaptive-KL learning rate stays inside these
 LR_FACTOR = 1.5
+# Floor of the normalizer's std. Brax's 1e-6 turns an input that has been constant so far (the force of a
+# run whose force warm-up starts at 0 N) into values of ~1e6 as soon as it moves, and the critic and the
+# reconstruction loss blow up (3e9 at the second update). Every informative input varies far more than this.
+NORMALIZER_STD_MIN = 1e-2
 
 
 @struct.dataclass
@@ -45,7 +49,7 @@ class TrainState:
   rng: jax.Array
   env_steps: brax_types.UInt64  # env steps so far (64 bit: a long run passes 2^31)
   iteration: jax.Array  # () int32 train steps done
-  learning_rate: jax.Array  # () float32, adapted by the KL schedule
+  learning_rate: jax.Array  # () float32, the policy's, adapted by the KL schedule
   curriculum: jax.Array  # () level of the last rollout, env_steps / num_timesteps clipped to [0, 1]
 
 
@@ -139,15 +143,29 @@ def adaptive_kl_learning_rate(lr, kl, desired_kl: float):
   return jnp.clip(lr, *LR_BOUNDS)
 
 
+# The KL schedule bounds how far the *policy* moves per update; it says nothing about the critic and the decoder,
+# which would otherwise be dragged to the schedule's floor with it (explained variance < 0 for hundreds of
+# updates, see docs/RESULTS.md), so those two learn at the fixed `ppo.value_learning_rate`.
+PARAM_GROUPS = dict(encoder="policy", actor="policy", log_std="policy", decoder="value", critic="value")
+
+
 def make_optimizer(ppo_cfg) -> optax.GradientTransformation:
-  # inject_hyperparams keeps the learning rate in the optimizer state, so the KL schedule can set it each step.
-  return optax.chain(optax.clip_by_global_norm(ppo_cfg.max_grad_norm),
-                     optax.inject_hyperparams(optax.adam)(learning_rate=ppo_cfg.learning_rate))
+  # inject_hyperparams keeps the policy's learning rate in the optimizer state, so the KL schedule can set it.
+  return optax.chain(optax.clip_by_global_norm(ppo_cfg.max_grad_norm), optax.partition(
+      {"policy": optax.inject_hyperparams(optax.adam)(learning_rate=ppo_cfg.learning_rate),
+       "value": optax.adam(ppo_cfg.value_learning_rate)}, _param_groups))
+
+
+def _param_groups(trainable: networks.PolicyParams) -> networks.PolicyParams:
+  return trainable.replace(**{name: jax.tree.map(lambda _, g=group: g, getattr(trainable, name))
+                              for name, group in PARAM_GROUPS.items()})
 
 
 def _with_learning_rate(opt_state, lr):
-  clip_state, adam_state = opt_state
-  return clip_state, adam_state._replace(hyperparams={**adam_state.hyperparams, "learning_rate": lr})
+  clip_state, groups = opt_state
+  policy = groups.inner_states["policy"]
+  adam = policy.inner_state._replace(hyperparams={**policy.inner_state.hyperparams, "learning_rate": lr})
+  return clip_state, groups._replace(inner_states={**groups.inner_states, "policy": policy._replace(inner_state=adam)})
 
 
 def _trainable(params: networks.PolicyParams) -> networks.PolicyParams:
@@ -235,7 +253,7 @@ def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh |
     # ------------------------------------------------------------------ SGD: epochs x minibatches
     trainable, opt_state, lr, loss_metrics = sgd(state, samples, k_sgd)
     # ------------------------------------------------------------------ normalizer (after SGD, see module doc)
-    normalizer = running_statistics.update(state.params.normalizer, data.obs)
+    normalizer = running_statistics.update(state.params.normalizer, data.obs, std_min_value=NORMALIZER_STD_MIN)
     params = trainable.replace(normalizer=normalizer)
     new_state = TrainState(params=params, opt_state=opt_state, env_state=env_state, rng=k_next,
                            env_steps=state.env_steps + per_step, iteration=state.iteration + 1,
@@ -287,7 +305,9 @@ def rollout_metrics(data: Transition, dt: float, returns: jax.Array) -> dict:
   metrics["env/episodes"] = ended
   metrics["env/falls"] = jnp.sum(data.metrics["env/fall"])
   metrics["env/nan_resets"] = jnp.sum(data.metrics["env/nan"])
-  metrics["reward/total"] = jnp.mean(rewards.scalarize(data.reward, data.preference, dt))
+  total = rewards.scalarize(data.reward, data.preference, dt)
+  metrics["reward/total"] = jnp.mean(total)
+  metrics["reward/negative_fraction"] = jnp.mean((total < 0).astype(jnp.float32))  # what only_positive zeroes
   metrics["train/explained_variance"] = 1.0 - jnp.var(returns - data.value) / (jnp.var(returns) + 1e-8)
   return metrics
 

@@ -167,7 +167,15 @@ def active_scales(scales: Mapping[str, float]) -> dict:
   return {k: float(v) for k, v in scales.items() if v != 0.0}
 
 
-def regularization(s, scales: Mapping[str, float]) -> tuple[jax.Array, dict]:
-  """r_r = sum_k scale_k term_k(s); also returns every scaled term for logging."""
-  scaled = {name: scale * TERMS[name](s) for name, scale in scales.items()}
+def regularization(s, scales: Mapping[str, float], penalty_scale: jax.Array | float = 1.0) -> tuple[jax.Array, dict]:
+  """r_r = sum_k scale_k term_k(s), the penalties (negative scales) times `penalty_scale`; also returns every
+  scaled term for logging."""
+  scaled = {name: scale * (penalty_scale if scale < 0 else 1.0) * TERMS[name](s) for name, scale in scales.items()}
   return sum(scaled.values()), scaled
+
+
+def penalty_scale(curriculum: jax.Array, start: float, end_level: float) -> jax.Array:
+  """`start` at curriculum 0, growing linearly to 1 at `end_level` (1 from the start if end_level is 0)."""
+  if end_level <= 0:
+    return jnp.ones_like(curriculum)
+  return start + (1.0 - start) * jnp.clip(curriculum / end_level, 0.0, 1.0)

@@ -106,6 +106,21 @@ def test_same_seed_same_trajectory(reset_fn, step_fn):
   assert not np.allclose(other.data.qpos, runs[0].data.qpos)
 
 
+def test_penalties_follow_the_curriculum_and_the_bonuses_do_not(env, reset_fn, step_fn, smoke_config):
+  # The same state and action at curriculum 0 and at full curriculum: the same physics, the penalties of r_r
+  # scaled by reward.penalty_curriculum's start at level 0, the positive terms unchanged.
+  start, _ = smoke_config.reward.penalty_curriculum
+  state = reset_fn(jax.random.split(jax.random.PRNGKey(8), N))
+  action = 0.3 * jax.random.normal(jax.random.PRNGKey(9), (N, 12))
+  low = step_fn(state, action)
+  full = step_fn(jax.vmap(env.set_curriculum)(state, jnp.ones(N)), action)
+  np.testing.assert_array_equal(np.asarray(low.data.qpos), np.asarray(full.data.qpos))
+  for name, scale in env.scales.items():
+    a, b = np.asarray(low.metrics[f"reward/{name}"]), np.asarray(full.metrics[f"reward/{name}"])
+    np.testing.assert_allclose(a, (start if scale < 0 else 1.0) * b, rtol=1e-5, atol=1e-7, err_msg=name)
+  assert np.any(np.asarray(full.metrics["reward/action_rate"]) < 0)
+
+
 def test_nan_state_is_reset_and_counted(env, reset_fn, step_fn):
   state = reset_fn(jax.random.split(jax.random.PRNGKey(6), N))
   state = step_fn(state, jnp.zeros((N, 12)))
@@ -131,6 +146,7 @@ def _config():
     (lambda c: c.env.update(dict(terrain="ice")), "env.terrain"),
     (lambda c: c.env.update(dict(ctrl_dt=0.015)), "ctrl_dt"),
     (lambda c: c.perturb.update(dict(force_warmup=1.5)), "force_warmup"),
+    (lambda c: c.reward.update(dict(penalty_curriculum=(2.0, 0.25))), "penalty_curriculum"),
     (lambda c: c.env.update(dict(solver_iterations=0)), "solver_iterations"),
     (lambda c: c.reward.scales.update(dict(survival=0.0)) or c.reward.update(dict(
         scales=dict(c.reward.scales, feet_flap=1.0))), "feet_flap"),

@@ -62,6 +62,32 @@ def test_adaptive_kl_rule():
   assert float(ppo.adaptive_kl_learning_rate(jnp.float32(1e-2), 0.0, 0.01)) == pytest.approx(1e-2)
 
 
+def test_kl_schedule_sets_only_the_policy_learning_rate(smoke_config, env):
+  # The schedule's rate reaches the encoder, actor and log_std; the critic and decoder keep
+  # ppo.value_learning_rate, so a policy rate of 0 freezes the policy and nothing else.
+  c = smoke_config
+  nets = networks.make_networks(c.network, env.observation_size, env.action_size, env.num_objectives)
+  trainable = ppo._trainable(networks.init_params(nets, jax.random.PRNGKey(1), env.observation_size,
+                                                  env.action_size))
+  optimizer = ppo.make_optimizer(c.ppo)
+  grads = jax.tree.map(jnp.ones_like, trainable)
+  for policy_lr in (0.0, 1e-3):
+    updates, _ = optimizer.update(grads, ppo._with_learning_rate(optimizer.init(trainable), policy_lr), trainable)
+    moved = {name: float(optax.tree.norm(getattr(updates, name))) for name in ppo.PARAM_GROUPS}
+    for name, group in ppo.PARAM_GROUPS.items():
+      if group == "value" or policy_lr > 0:
+        assert moved[name] > 0, (policy_lr, name)
+      else:
+        assert moved[name] == 0, (policy_lr, name)
+  # Adam's first step moves every parameter by its group's rate (gradients of ones, no clipping at norm 1e9).
+  unclipped = c.ppo.copy_and_resolve_references()
+  unclipped.max_grad_norm, unclipped.value_learning_rate = 1e9, 3e-4
+  optimizer = ppo.make_optimizer(unclipped)
+  updates, _ = optimizer.update(grads, ppo._with_learning_rate(optimizer.init(trainable), 2e-3), trainable)
+  np.testing.assert_allclose(np.abs(np.asarray(updates.log_std)), 2e-3, rtol=1e-4)
+  np.testing.assert_allclose(np.abs(np.asarray(updates.critic["params"]["hidden_0"]["bias"])), 3e-4, rtol=1e-4)
+
+
 def test_reconstruction_loss_falls_on_fixed_batch(smoke_config, env):
   c = smoke_config
   nets = networks.make_networks(c.network, env.observation_size, env.action_size, env.num_objectives)
@@ -119,12 +145,17 @@ def test_train_step_changes_params_and_reports_metrics(smoke_config, one_step):
   assert not np.array_equal(before.params.normalizer.mean["actor"], after.params.normalizer.mean["actor"])
   for key in ("loss/policy", "loss/value", "loss/entropy", "loss/reconstruction", "loss/force_reconstruction",
               "train/approx_kl", "train/clip_fraction", "train/explained_variance", "train/policy_std",
-              "train/learning_rate", "reward/total", "objective/command", "env/episode_length", "env/falls",
+              "train/learning_rate", "reward/total", "reward/negative_fraction", "objective/command", "env/episode_length", "env/falls",
               "env/nan_resets", "curriculum/level"):
     assert key in metrics, key
     assert metrics[key].shape == (c.run.steps_per_call,) and np.all(np.isfinite(metrics[key])), key
   assert any(k.startswith("reward/") and k != "reward/total" for k in metrics)
   assert metrics["curriculum/level"][0] == 0.0  # the first rollout runs at env_steps = 0
+  assert 0.0 <= metrics["reward/negative_fraction"][0] <= 1.0
+  # The vertical force is always 0 N (forces are planar): its std sits at the floor, not at Brax's 1e-6.
+  std = np.asarray(after.params.normalizer.std["privileged"])
+  assert np.all(std >= ppo.NORMALIZER_STD_MIN * (1 - 1e-6))
+  assert std[t1.PRIVILEGED_SLICES["force"]][2] == pytest.approx(ppo.NORMALIZER_STD_MIN)
 
 
 SHARDED = """

@@ -54,3 +54,17 @@ def test_feet_swing_rewards_the_swinging_foot_only_in_its_window():
   assert float(rewards.feet_swing(dict(left_swing, feet_contact=jnp.array([1.0, 1.0])))) == 0.0
   assert float(rewards.feet_swing(dict(left_swing, gait_frequency=jnp.array(0.0)))) == 0.0
   assert float(rewards.feet_swing(dict(left_swing, gait_phase=jnp.array(0.5)))) == 0.0
+
+
+def test_penalty_curriculum_scales_only_the_penalties():
+  s = dict(height=jnp.array(0.5), height_target=0.66, gravity=jnp.array([0.1, 0.0, -0.99]))
+  scales = {"survival": 0.25, "base_height": -20.0, "orientation": -5.0}
+  full, _ = rewards.regularization(s, scales)
+  penalties = -20.0 * 0.16**2 - 5.0 * 0.01
+  np.testing.assert_allclose(full, 0.25 + penalties, rtol=1e-5)
+  tenth, terms = rewards.regularization(s, scales, 0.1)
+  np.testing.assert_allclose(tenth, 0.25 + 0.1 * penalties, rtol=1e-5)
+  assert float(terms["survival"]) == 0.25
+  np.testing.assert_allclose(
+      rewards.penalty_scale(jnp.array([0.0, 0.125, 0.25, 0.9]), 0.1, 0.25), [0.1, 0.55, 1.0, 1.0], rtol=1e-6)
+  np.testing.assert_allclose(rewards.penalty_scale(jnp.array([0.0, 0.5]), 0.1, 0.0), [1.0, 1.0])

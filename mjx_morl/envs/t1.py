@@ -391,7 +391,10 @@ class T1Env:
         feet_yaw=k["feet_yaw"], base_yaw=k["yaw"], feet_roll=k["feet_roll"],
         feet_lateral_distance=k["feet_lateral_distance"], feet_distance_ref=self.reward_cfg.feet_distance_ref,
         gait_phase=info.gait_phase, swing_window=self.reward_cfg.swing_period, gait_frequency=info.gait_frequency)
-    r_r, terms = rewards.regularization(inputs, self.scales)
+    start, end = self.reward_cfg.penalty_curriculum
+    # Full penalties in evaluation, whatever curriculum level the protocol's reset passes.
+    scale = 1.0 if self.evaluation else rewards.penalty_scale(info.curriculum, start, end)
+    r_r, terms = rewards.regularization(inputs, self.scales, scale)
     return jnp.stack([r_c, r_f, r_r]), terms
 
   def _actor_frame(self, k: dict, info, rng) -> jax.Array:
@@ -443,6 +446,10 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
   preferences.check_mode(env_cfg.mode, env_cfg.fixed_preference)
   if reward_cfg.tracking_sigma <= 0:
     raise ValueError(f"reward.tracking_sigma must be > 0, got {reward_cfg.tracking_sigma}")
+  start, end = reward_cfg.penalty_curriculum
+  if not 0 <= start <= 1 or not 0 <= end <= 1:
+    raise ValueError(f"reward.penalty_curriculum (start scale, end level) must both be in [0, 1], got "
+                     f"{tuple(reward_cfg.penalty_curriculum)}")
   if not 0 < reward_cfg.velocity_filter <= 1:
     raise ValueError(f"reward.velocity_filter must be in (0, 1], got {reward_cfg.velocity_filter}")
   ratio = env_cfg.ctrl_dt / env_cfg.sim_dt
