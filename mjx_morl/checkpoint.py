@@ -169,4 +169,6 @@ def _check_like(tree, template, workdir, step):
 def _unreadable(workdir, step, error):
   path = os.path.join(directory(workdir), str(step))
   return (f"Checkpoint {path} is corrupted or does not match this program ({type(error).__name__}: "
-          f"{str(error)[:300]}). Delete that folder to resume from an earlier checkpoint, or use a new --workdir.")
+          f"{str(error)[:300]}). If only this checkpoint is damaged, delete its folder to resume from an earlier "
+          f"one; if it was written by another version of mjx_morl (e.g. before the optimizer's parameter "
+          f"groups), use a new --workdir (`mjx_morl.export` still reads its policy).")
