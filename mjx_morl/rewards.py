@@ -11,6 +11,8 @@ from typing import Callable, Mapping
 import jax
 import jax.numpy as jnp
 
+from mjx_morl import perturbations
+
 OBJECTIVES = ("command", "force", "regularization")
 
 
@@ -178,4 +180,4 @@ def penalty_scale(curriculum: jax.Array, start: float, end_level: float) -> jax.
   """`start` at curriculum 0, growing linearly to 1 at `end_level` (1 from the start if end_level is 0)."""
   if end_level <= 0:
     return jnp.ones_like(curriculum)
-  return start + (1.0 - start) * jnp.clip(curriculum / end_level, 0.0, 1.0)
+  return perturbations.interpolate((start, 1.0), curriculum / end_level)

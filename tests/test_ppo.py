@@ -145,8 +145,8 @@ def test_train_step_changes_params_and_reports_metrics(smoke_config, one_step):
   assert not np.array_equal(before.params.normalizer.mean["actor"], after.params.normalizer.mean["actor"])
   for key in ("loss/policy", "loss/value", "loss/entropy", "loss/reconstruction", "loss/force_reconstruction",
               "train/approx_kl", "train/clip_fraction", "train/explained_variance", "train/policy_std",
-              "train/learning_rate", "reward/total", "reward/negative_fraction", "objective/command", "env/episode_length", "env/falls",
-              "env/nan_resets", "curriculum/level"):
+              "train/learning_rate", "reward/total", "reward/negative_fraction", "objective/command",
+              "env/episode_length", "env/falls", "env/nan_resets", "curriculum/level"):
     assert key in metrics, key
     assert metrics[key].shape == (c.run.steps_per_call,) and np.all(np.isfinite(metrics[key])), key
   assert any(k.startswith("reward/") and k != "reward/total" for k in metrics)
