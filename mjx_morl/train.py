@@ -139,8 +139,8 @@ class _StopRequest:
   """Signal handler: Ctrl-C or SIGTERM asks the loop to stop after the call in flight, save and exit.
 
   A call donates its input buffers, so stopping inside one would leave no state to save; a second Ctrl-C
-  stops at once, saving the state only if it is intact, and keeps the last checkpoint. Python runs handlers only between calls, so
-  neither takes effect before the call in flight (or the first call's compile) returns.
+  raises at once, and the state is saved only if it is intact. Python runs a handler only once the call in
+  flight (or the first call's compile) returns, so no signal cuts one short.
   """
 
   def __init__(self):
