@@ -41,7 +41,10 @@ def get_config() -> ml_collections.ConfigDict:
       noise_gravity=0.01, noise_gyro=0.1, noise_joint_pos=0.01, noise_joint_vel=0.1,
       command_lin_vel_x=(-1.0, 1.0), command_lin_vel_y=(-0.6, 0.6), command_yaw_rate=(-1.0, 1.0),
       command_resample_s=(8.0, 12.0),
-      still_probability=0.1,  # fraction of commands that are zero (gait frequency 0: stand)
+      still_probability=0.1,  # fraction of commands that are zero
+      # True: a zero command stops the gait clock (frequency 0) and the robot stands, as in Booster Gym. False:
+      # the clock runs at every command, so at zero command the robot steps in place and a pull leads it.
+      stand_when_still=True,
       gait_frequency=(1.0, 2.0),  # Hz
       terminate_height=0.45,  # m, trunk height above the ground
       reset_joint_noise=0.05, reset_xy=1.0, reset_lin_vel=0.1,

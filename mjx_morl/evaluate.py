@@ -2,7 +2,7 @@
 (coming to rest after a force is released, which the paper does not measure).
 
     python -m mjx_morl.evaluate --workdir=DIR | --policy=FILE.npz --protocol=NAME [--out=DIR]
-        [--baseline=DIR|FILE.npz] [--trials=N] [--duration_s=S] [--steady_s=S] [--seed=N]
+        [--baseline=DIR|FILE.npz] [--trials=N] [--duration_s=S] [--steady_s=S] [--seed=N] [--step_in_place]
 
 Every protocol puts all its trials of one policy in one batch of vmapped MJX envs (flat ground, `evaluation=True`:
 no randomization, pushes or resampling) and runs them with one jitted `lax.scan` over a per-step schedule of
@@ -88,6 +88,16 @@ def load_policy(path: str, name: str | None = None) -> Policy:
     from mjx_morl import checkpoint  # pylint: disable=import-outside-toplevel
     config, params = checkpoint.restore_policy(str(p), step=None)
   return Policy(config=config, params=params, name=name or p.stem)
+
+
+def stepping_in_place(policy: Policy) -> Policy:
+  """`policy` with its gait clock running at zero command too (`env.stand_when_still=False`), named `<name>_step`.
+
+  A policy trained standing at zero command steps in place when its gait clock runs, so a pull can lead it.
+  """
+  config = ml_collections.ConfigDict(policy.config.to_dict())
+  config.env.stand_when_still = False
+  return policy._replace(config=config, name=f"{policy.name}_step")
 
 
 def init_policy(config, seed: int = 0, name: str = "init") -> Policy:
@@ -533,6 +543,8 @@ def release(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.0
 
   Per trial the settle time is how long after the release the planar speed takes to fall below `threshold` for
   good (NaN if it is still above at the end, or the robot fell); the trial is at rest when that is <= `within_s`.
+  The speed is that of the planar velocity averaged over the last gait period (1 / the default gait frequency),
+  so the sway of a robot stepping in place is not counted as motion.
   """
   setups = [(f"{f:g} N {d}", f * np.asarray(RELEASE_DIRECTIONS[d])) for f in forces for d in directions]
   sweep = [(w, 2.0 - w, w_r) for w in weights]
@@ -546,7 +558,8 @@ def release(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.0
     base = constant_schedule([p for p, _ in trials], np.zeros((len(trials), 3)), force[0], np.zeros(len(trials)),
                              steps)
     trace = ev.rollout(pol.params, base.replace(force=force), seed)
-    speed = np.linalg.norm(trace.velocity[..., :2], axis=-1)  # [T, B]
+    period = _steps(2.0 / sum(pol.config.env.gait_frequency), ev.env.dt)
+    speed = np.linalg.norm(trailing_mean(trace.velocity[..., :2], period), axis=-1)  # [T, B]
     settle = settle_time(speed[hold:], threshold, ev.env.dt)
     fell = trace.fall.max(axis=0) > 0
     settle[fell] = np.nan
@@ -564,6 +577,14 @@ def release(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.0
       at_rest={role: _release_counts([r for r in rows if r["policy"] == role]) for role in _policies(policy, baseline)})
   return Report("release", {"release": rows, "release_traces": traces}, summary,
                 {"release": evaluation_plots.release(traces, threshold, within_s)}, {})
+
+
+def trailing_mean(x: np.ndarray, steps: int) -> np.ndarray:
+  """[T, ...] mean of `x` [T, ...] over the last `steps` steps up to each one (fewer at the start)."""
+  total = np.concatenate([np.zeros_like(x[:1]), np.cumsum(x, axis=0)])
+  end = np.arange(1, x.shape[0] + 1)
+  start = np.maximum(0, end - steps)
+  return (total[end] - total[start]) / (end - start).reshape((-1,) + (1,) * (x.ndim - 1))
 
 
 def settle_time(speed: np.ndarray, threshold: float, dt: float) -> np.ndarray:
@@ -601,9 +622,13 @@ def main(argv=None) -> None:
   parser.add_argument("--duration_s", type=float, help="trial length (default: the protocol's)")
   parser.add_argument("--steady_s", type=float, help="steady window at the end of a trial / segment")
   parser.add_argument("--seed", type=int, default=0)
+  parser.add_argument("--step_in_place", action="store_true",
+                      help="run the gait clock at zero command too (policy and baseline), instead of standing")
   args = parser.parse_args(argv)
   policy = load_policy(args.workdir or args.policy)
   baseline = load_policy(args.baseline, name=None) if args.baseline else None
+  if args.step_in_place:
+    policy, baseline = stepping_in_place(policy), baseline and stepping_in_place(baseline)
   report = run_protocol(args.protocol, policy, baseline, trials=args.trials, duration_s=args.duration_s,
                         steady_s=args.steady_s, seed=args.seed)
   out = args.out or f"eval/{policy.name}"

@@ -112,6 +112,9 @@ class NumpyPolicy:
     self.control_dt, self.sim_dt = metadata["control_dt"], metadata["sim_dt"]
     self.force_to_velocity, self.torque_to_yaw_rate = metadata["force_to_velocity"], metadata["torque_to_yaw_rate"]
     self.gait_frequency = metadata["gait_frequency"]
+    # False: the gait clock runs at zero command too (step in place), as the env with env.stand_when_still=False.
+    # Exports from before the field stood still. A deploy loop may change it between steps.
+    self.stand_when_still = bool(metadata.get("stand_when_still", True))
     # None for a preference-conditioned (MORL) policy; else the one (w_c, w_f, w_r) it was trained with.
     trained = metadata.get("trained_preference")
     self.trained_preference = None if trained is None else tuple(trained)
@@ -137,7 +140,8 @@ class NumpyPolicy:
       gyro: [3] base angular velocity, base frame (rad/s).
       gravity: [3] projected gravity, base frame (unit vector; (0, 0, -1) upright).
       command: [3] (v_x, v_y, w_z) in the heading frame (m/s, rad/s). Any non-zero entry walks at the default
-        gait frequency; all zeros stands (gait frequency 0), as the env's `set_conditions` does.
+        gait frequency; all zeros stands (gait frequency 0) unless `stand_when_still` is False, as the env's
+        `set_conditions` does.
       preference: [3] (w_c, w_f, w_r) with w_c >= 0, w_f >= 0, w_c + w_f = 2 (within 1e-3) and w_r >= 0.
         A changed command or preference holds for the whole history, as after the env's `set_conditions`.
 
@@ -148,7 +152,8 @@ class NumpyPolicy:
     inputs = _checked(dict(joint_pos=(joint_pos, n), joint_vel=(joint_vel, n), gyro=(gyro, 3),
                            gravity=(gravity, 3), command=(command, 3), preference=(preference, 3)))
     _check_preference(inputs["preference"])
-    frequency = self.gait_frequency if np.any(inputs["command"] != 0) else 0.0
+    walking = np.any(inputs["command"] != 0) or not self.stand_when_still
+    frequency = self.gait_frequency if walking else 0.0
     frame = self._frame(inputs, frequency)
     if self._history is None:
       self._history = np.tile(frame, (self.history_length, 1))

@@ -1,6 +1,6 @@
 """The MuJoCo viewer with an exported policy walking in real time: the human-guidance scenario.
 
-  python -m mjx_morl.play --policy=FILE.npz [--preference=wc,wf,wr] [--terrain=flat|rough]
+  python -m mjx_morl.play --policy=FILE.npz [--preference=wc,wf,wr] [--terrain=flat|rough] [--step_in_place]
 
 Pull the robot with the viewer's mouse perturbation (double-click the trunk, then ctrl + right-drag): the
 passive viewer writes that force into `xfrc_applied` at every `sync`. The keyboard changes the command and the
@@ -139,8 +139,12 @@ def main(argv=None):
   parser.add_argument("--preference", type=sim2sim.floats(3), default=None,
                       help="initial w_c,w_f,w_r (default 1,1,1; a baseline / SORL policy always gets its training one)")
   parser.add_argument("--terrain", choices=tuple(robot.SCENES), default="flat")
+  parser.add_argument("--step_in_place", action="store_true",
+                      help="run the gait clock at zero command too, so a pull can lead the robot")
   args = parser.parse_args(argv)
   policy = NumpyPolicy.load(args.policy)
+  if args.step_in_place:
+    policy.stand_when_still = False
   play(policy, sim2sim.choose_preference(policy, args.preference), args.terrain)
 
 

@@ -1,7 +1,7 @@
 """Sim-to-sim: an exported policy (`NumpyPolicy`) walking in plain MuJoCo (C, CPU) on the robots/booster_t1 scenes.
 
   python -m mjx_morl.sim2sim --policy=FILE.npz [--preference=wc,wf,wr] [--command=vx,vy,wz] [--force=fx,fy]
-      [--torque=tz] [--seconds=S] [--terrain=flat|rough] [--video=out.mp4]
+      [--torque=tz] [--seconds=S] [--terrain=flat|rough] [--video=out.mp4] [--step_in_place]
 
 The loop is the env's without JAX or noise: the policy acts every control_dt on the trunk's gravity and gyro and
 the joint encoders, the PD law runs at every physics step, and a constant world-frame force and yaw torque act
@@ -309,8 +309,12 @@ def main(argv=None):
   parser.add_argument("--seconds", type=float, default=10.0)
   parser.add_argument("--terrain", choices=tuple(robot.SCENES), default="flat")
   parser.add_argument("--video", default=None, help="mp4 path (offscreen rendering with EGL or OSMesa)")
+  parser.add_argument("--step_in_place", action="store_true",
+                      help="run the gait clock at zero command too, so a pull can lead the robot")
   args = parser.parse_args(argv)
   policy = NumpyPolicy.load(args.policy)
+  if args.step_in_place:
+    policy.stand_when_still = False
   preference = choose_preference(policy, args.preference)
   result = run(policy, preference=preference, command=args.command, force=args.force, torque_z=args.torque,
                seconds=args.seconds, terrain=args.terrain, video=args.video)

@@ -159,6 +159,31 @@ def test_bad_config_values_raise_clear_errors(edit, message):
     t1.T1Env(c.env, c.reward, c.perturb)
 
 
+def test_zero_command_stands_unless_stand_when_still_is_off(eval_env, eval_fns, smoke_config):
+  """A zero command stops the gait clock (Booster Gym's standing); with stand_when_still=False it keeps running."""
+  reset, _, _ = eval_fns
+  state = jax.tree.map(lambda x: x[0], reset(jax.random.split(jax.random.PRNGKey(2), N)))
+  zero, walk = jnp.zeros(3), jnp.array([0.5, 0.0, 0.0])
+  default_f = 0.5 * sum(smoke_config.env.gait_frequency)
+  c = copy.deepcopy(smoke_config)
+  c.env.stand_when_still = False
+  stepping = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
+  assert float(eval_env.set_conditions(state, command=zero).info.gait_frequency) == 0.0
+  assert float(eval_env.set_conditions(state, command=walk).info.gait_frequency) == pytest.approx(default_f)
+  assert float(stepping.set_conditions(state, command=zero).info.gait_frequency) == pytest.approx(default_f)
+  # Training: still commands (zero) keep a sampled frequency in the range when the robot steps in place.
+  c.env.still_probability = 1.0
+  still_stepping = t1.T1Env(c.env, c.reward, c.perturb)
+  standing_cfg = copy.deepcopy(c.env)
+  standing_cfg.stand_when_still = True
+  still_standing = t1.T1Env(standing_cfg, c.reward, c.perturb)
+  for key in jax.random.split(jax.random.PRNGKey(3), 4):
+    command, _, frequency = still_stepping._sample_command(key)  # pylint: disable=protected-access
+    assert float(jnp.abs(command).max()) == 0.0
+    assert c.env.gait_frequency[0] <= float(frequency) <= c.env.gait_frequency[1]
+    assert float(still_standing._sample_command(key)[2]) == 0.0  # pylint: disable=protected-access
+
+
 def test_solver_iterations_reach_the_mjx_model():
   c = _config()
   c.env.update(dict(solver_iterations=1, ls_iterations=4))

@@ -130,6 +130,15 @@ def test_settle_time_synthetic():
   np.testing.assert_allclose(evaluate.settle_time(speed[:, :1] * 0.0, 0.15, 0.5), [0.0])
 
 
+def test_trailing_mean_removes_a_sway_of_its_period():
+  t = np.arange(60)
+  sway = np.stack([0.3 * np.sin(2 * np.pi * t / 12), 0.05 + 0.2 * np.cos(2 * np.pi * t / 12)], axis=-1)  # [T, 2]
+  mean = evaluate.trailing_mean(sway, 12)
+  np.testing.assert_allclose(mean[11:], np.tile([0.0, 0.05], (49, 1)), atol=1e-12)  # the drift alone is left
+  np.testing.assert_allclose(mean[:3], np.cumsum(sway[:3], axis=0) / np.arange(1, 4)[:, None])  # shorter at the start
+  np.testing.assert_allclose(evaluate.trailing_mean(sway, 1), sway, atol=1e-12)
+
+
 def test_release_protocol(policy, tmp_path):
   report = evaluate.release(policy, None, weights=(0.0, 2.0), forces=(20.0,), directions=("+x", "-y"),
                             hold_s=0.16, after_s=0.14, threshold=1e-6, within_s=0.1)
@@ -159,6 +168,15 @@ def test_peak_rms_torque_synthetic():
   torque[:, 0, 1] = 6.0  # RMS 6
   torque[:, 1, 2] = np.where(t < 0.25, 8.0, 0.0)  # RMS 8 * sqrt(0.25) = 4
   np.testing.assert_allclose(evaluate.peak_rms_torque(torque), [10.0 / np.sqrt(2), 4.0], rtol=1e-6)
+
+
+def test_stepping_in_place_changes_only_the_gait_at_zero_command(policy, smoke_config):
+  stepping = evaluate.stepping_in_place(policy)
+  assert stepping.name == "smoke_step" and stepping.params is policy.params
+  assert stepping.config.env.stand_when_still is False and policy.config.env.stand_when_still is True
+  changed = {k for k in smoke_config.env if stepping.config.env[k] != policy.config.env[k]}
+  assert changed == {"stand_when_still"}
+  assert evaluate.evaluator(stepping.config).env.cfg.stand_when_still is False
 
 
 def test_cli_rejects_unknown_protocol(policy):

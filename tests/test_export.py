@@ -78,6 +78,32 @@ def _reference_frame(inputs, default_pose, phase, frequency, last_action):
 
 
 # ---------------------------------------------------------------------------------------------- parity
+def test_stand_when_still(exported, params, jax_targets, smoke_config):
+  """At zero command the gait clock stops (the frame's gait entries are 0) unless stand_when_still is False."""
+  c = smoke_config.env
+  frequency = 0.5 * sum(c.gait_frequency)
+  rng = np.random.default_rng(1)
+  runs = {}
+  for stand in (True, False):
+    policy = NumpyPolicy.load(exported)
+    assert policy.stand_when_still  # the export's value, c.env.stand_when_still
+    policy.stand_when_still = stand
+    inputs = dict(_random_inputs(rng), command=np.zeros(3))
+    runs[stand] = [policy.act(**inputs) for _ in range(3)]
+    phase = 0.0 if stand else 2 * c.ctrl_dt * frequency  # the clock before the third step
+    frame = _reference_frame(inputs, policy.default_joint_pos, phase, 0.0 if stand else frequency,
+                             np.clip((runs[stand][1] - policy.default_joint_pos) / c.action_scale,
+                                     -c.action_clip, c.action_clip))
+    if stand:
+      frame[t1.ACTOR_SLICES["gait_signal"]] = 0.0
+    history = policy._history  # pylint: disable=protected-access
+    np.testing.assert_allclose(history[-1], frame, atol=1e-6)
+    obs = {"actor": frame, "history": history.reshape(-1), "privileged": np.zeros(t1.PRIVILEGED_SIZE)}
+    expected, _ = jax_targets(params, jax.tree.map(jnp.float32, obs), jnp.asarray(policy.default_joint_pos, jnp.float32))
+    np.testing.assert_allclose(runs[stand][-1], expected, atol=1e-5, rtol=0)
+  assert np.abs(runs[True][-1] - runs[False][-1]).max() > 1e-4  # the gait entries reach the actions
+
+
 def test_parity_on_random_inputs(exported, params, jax_targets, smoke_config):
   policy = NumpyPolicy.load(exported)
   c = smoke_config.env
@@ -164,6 +190,7 @@ def test_metadata(exported, eval_env, smoke_config):
   assert (meta["action_scale"], meta["action_clip"], meta["history_length"]) == (
       c.env.action_scale, c.env.action_clip, c.env.history_length)
   assert meta["gait_frequency"] == pytest.approx(np.mean(c.env.gait_frequency))
+  assert meta["stand_when_still"] is c.env.stand_when_still
   assert (meta["force_to_velocity"], meta["torque_to_yaw_rate"]) == (
       c.perturb.force_to_velocity, c.perturb.torque_to_yaw_rate)
   assert meta["activation"] == c.network.activation

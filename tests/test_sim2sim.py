@@ -76,10 +76,11 @@ def test_video(holding_policy, tmp_path):
   assert np.ptp(frames[-1]) > 50  # an image, not a blank buffer
 
 
-def test_cli_prints_report(exported):
+@pytest.mark.parametrize("extra", [("--command=0.3,0,0",), ("--step_in_place",)])
+def test_cli_prints_report(exported, extra):
   result = subprocess.run(
-      [sys.executable, "-m", "mjx_morl.sim2sim", f"--policy={exported}", "--seconds=0.4", "--force=5,0",
-       "--command=0.3,0,0"], capture_output=True, text=True, timeout=120)
+      [sys.executable, "-m", "mjx_morl.sim2sim", f"--policy={exported}", "--seconds=0.4", "--force=5,0", *extra],
+      capture_output=True, text=True, timeout=120)
   assert result.returncode == 0, result.stderr
   for text in ("mean velocity", "tracking error", "compliance error", "fall"):
     assert text in result.stdout

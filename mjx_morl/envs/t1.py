@@ -184,7 +184,7 @@ class T1Env:
     frequency = jax.random.uniform(keys[2], (), minval=c.gait_frequency[0], maxval=c.gait_frequency[1])
     lo, hi = (round(s / self.dt) for s in c.command_resample_s)
     timer = NEVER * jnp.ones((), jnp.int32) if self.evaluation else jax.random.randint(keys[3], (), lo, hi + 1)
-    return jnp.where(still, 0.0, command), timer, jnp.where(still, 0.0, frequency)
+    return jnp.where(still, 0.0, command), timer, jnp.where(still & c.stand_when_still, 0.0, frequency)
 
   # ----------------------------------------------------------------------------------------------- step
   def step(self, state: EnvState, action: jax.Array) -> EnvState:
@@ -243,7 +243,9 @@ class T1Env:
                      gait_frequency=None) -> EnvState:
     """Fixes preference, command (v_x, v_y, w_z), force (world F_x, F_y) and yaw torque of an episode.
 
-    Any argument left None keeps its value. Fixed values are held (timers stop) until set again.
+    Any argument left None keeps its value. Fixed values are held (timers stop) until set again. A command walks
+    at `gait_frequency` (default: the middle of the range); a zero command stands (frequency 0) unless
+    `env.stand_when_still` is False.
     """
     info = state.info
     if preference is not None:
@@ -251,7 +253,8 @@ class T1Env:
     if command is not None:
       command = jnp.asarray(command, jnp.float32)
       default_f = 0.5 * sum(self.cfg.gait_frequency)
-      frequency = jnp.where(jnp.any(command != 0), default_f if gait_frequency is None else gait_frequency, 0.0)
+      walking = jnp.any(command != 0) | (not self.cfg.stand_when_still)
+      frequency = jnp.where(walking, default_f if gait_frequency is None else gait_frequency, 0.0)
       info = info.replace(command=command, command_timer=NEVER + 0 * info.command_timer, gait_frequency=frequency)
     wrench = info.wrench
     if force is not None:
