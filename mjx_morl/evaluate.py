@@ -95,7 +95,7 @@ def stepping_in_place(policy: Policy) -> Policy:
 
   A policy trained standing at zero command steps in place when its gait clock runs, so a pull can lead it.
   """
-  config = ml_collections.ConfigDict(policy.config.to_dict())
+  config = policy.config.copy_and_resolve_references()
   config.env.stand_when_still = False
   return policy._replace(config=config, name=f"{policy.name}_step")
 
@@ -558,7 +558,7 @@ def release(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.0
     base = constant_schedule([p for p, _ in trials], np.zeros((len(trials), 3)), force[0], np.zeros(len(trials)),
                              steps)
     trace = ev.rollout(pol.params, base.replace(force=force), seed)
-    period = _steps(2.0 / sum(pol.config.env.gait_frequency), ev.env.dt)
+    period = _steps(1.0 / ev.env.default_gait_frequency, ev.env.dt)
     speed = np.linalg.norm(trailing_mean(trace.velocity[..., :2], period), axis=-1)  # [T, B]
     settle = settle_time(speed[hold:], threshold, ev.env.dt)
     fell = trace.fall.max(axis=0) > 0

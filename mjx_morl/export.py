@@ -46,8 +46,7 @@ def metadata(config: ml_collections.ConfigDict, params: networks.PolicyParams) -
       control_dt=float(c.ctrl_dt), sim_dt=float(c.sim_dt),
       action_scale=float(c.action_scale), action_clip=float(c.action_clip),
       history_length=int(c.history_length),
-      # The frequency `set_conditions` walks at when a command is given (T1Env): the midpoint of the range.
-      gait_frequency=0.5 * float(sum(c.gait_frequency)),
+      gait_frequency=env.default_gait_frequency,
       stand_when_still=bool(c.stand_when_still),
       command_range=dict(v_x=list(c.command_lin_vel_x), v_y=list(c.command_lin_vel_y),
                          w_z=list(c.command_yaw_rate)),

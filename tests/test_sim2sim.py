@@ -76,14 +76,23 @@ def test_video(holding_policy, tmp_path):
   assert np.ptp(frames[-1]) > 50  # an image, not a blank buffer
 
 
-@pytest.mark.parametrize("extra", [("--command=0.3,0,0",), ("--step_in_place",)])
-def test_cli_prints_report(exported, extra):
+def test_cli_prints_report(exported):
   result = subprocess.run(
-      [sys.executable, "-m", "mjx_morl.sim2sim", f"--policy={exported}", "--seconds=0.4", "--force=5,0", *extra],
-      capture_output=True, text=True, timeout=120)
+      [sys.executable, "-m", "mjx_morl.sim2sim", f"--policy={exported}", "--seconds=0.4", "--force=5,0",
+       "--command=0.3,0,0"], capture_output=True, text=True, timeout=120)
   assert result.returncode == 0, result.stderr
   for text in ("mean velocity", "tracking error", "compliance error", "fall"):
     assert text in result.stdout
+
+
+@pytest.mark.parametrize("module, runner", [(sim2sim, "run"), (play, "play")])
+@pytest.mark.parametrize("flag, stands", [((), True), (("--step_in_place",), False)])
+def test_step_in_place_flag_runs_the_gait_clock_at_zero_command(exported, monkeypatch, module, runner, flag, stands):
+  seen = []
+  monkeypatch.setattr(module, runner, lambda policy, *a, **k: seen.append(policy.stand_when_still))
+  monkeypatch.setattr(sim2sim, "report", lambda *a: "")
+  module.main([f"--policy={exported}", *flag])
+  assert seen == [stands]
 
 
 def test_bad_terrain_and_seconds(exported):

@@ -94,6 +94,7 @@ class T1Env:
     self.dt = env_cfg.ctrl_dt
     self.n_substeps = int(round(env_cfg.ctrl_dt / env_cfg.sim_dt))
     self.episode_steps = int(round(env_cfg.episode_length_s / env_cfg.ctrl_dt))
+    self.default_gait_frequency = 0.5 * float(sum(env_cfg.gait_frequency))  # Hz, what `set_conditions` walks at
     self.scales = rewards.active_scales(reward_cfg.scales)
     m = self.mj_model
     self._qpos_idx = jnp.asarray(robot.joint_qpos_indices(m, env_cfg.joint_names))
@@ -252,9 +253,9 @@ class T1Env:
       info = info.replace(preference=jnp.asarray(preference, jnp.float32))
     if command is not None:
       command = jnp.asarray(command, jnp.float32)
-      default_f = 0.5 * sum(self.cfg.gait_frequency)
       walking = jnp.any(command != 0) | (not self.cfg.stand_when_still)
-      frequency = jnp.where(walking, default_f if gait_frequency is None else gait_frequency, 0.0)
+      walk_f = self.default_gait_frequency if gait_frequency is None else gait_frequency
+      frequency = jnp.where(walking, walk_f, 0.0)
       info = info.replace(command=command, command_timer=NEVER + 0 * info.command_timer, gait_frequency=frequency)
     wrench = info.wrench
     if force is not None:
