@@ -14,9 +14,9 @@ def get_config() -> ml_collections.ConfigDict:
   c = ml_collections.ConfigDict()
   c.seed = 0
   c.num_envs = 8192  # MJX is latency-bound: a large batch costs little more per step than a small one
-  # ~6 min at the 262 k env steps/s of one H100 (+1 min compile), so the run fits 10 minutes with its
-  # evaluation. It also sets the curriculum: the level is env_steps / num_timesteps.
-  c.num_timesteps = 90_000_000
+  # ~11 min at the 453 k env steps/s of one H100 (+1.5 min compile). It also sets the curriculum: the level is
+  # env_steps / num_timesteps. The shipped MORL policy is this schedule stopped at 245 M (docs/RESULTS.md).
+  c.num_timesteps = 300_000_000
 
   c.env = ml_collections.ConfigDict(dict(
       mode="morl",  # morl | fixed | baseline | sorl (see mjx_morl/preferences.py)
@@ -27,10 +27,11 @@ def get_config() -> ml_collections.ConfigDict:
       joint_names=LEG_JOINTS,
       sim_dt=0.002,
       ctrl_dt=0.02,
-      # Newton solver iterations and line-search iterations per physics step, the main cost knob of MJX-JAX
-      # (the robot file's 3 / 5; 1 / 4 runs the env step ~1.5x faster, see docs/RESULTS.md).
-      solver_iterations=3,
-      ls_iterations=5,
+      # Newton solver iterations and line-search iterations per physics step, the main cost knob of MJX-JAX:
+      # 1 / 4 runs the env step ~1.5x faster than the robot file's 3 / 5, and a policy trained with 1 / 4 walks
+      # the same in MuJoCo C with 3 / 5 (see docs/RESULTS.md).
+      solver_iterations=1,
+      ls_iterations=4,
       episode_length_s=20.0,
       history_length=10,  # actor frames stacked for the encoder (0.2 s)
       action_scale=0.25,  # joint target = default pose + action_scale * action
@@ -42,9 +43,10 @@ def get_config() -> ml_collections.ConfigDict:
       command_lin_vel_x=(-1.0, 1.0), command_lin_vel_y=(-0.6, 0.6), command_yaw_rate=(-1.0, 1.0),
       command_resample_s=(8.0, 12.0),
       still_probability=0.1,  # fraction of commands that are zero
-      # True: a zero command stops the gait clock (frequency 0) and the robot stands, as in Booster Gym. False:
-      # the clock runs at every command, so at zero command the robot steps in place and a pull leads it.
-      stand_when_still=True,
+      # False: the gait clock runs at every command, so at zero command the robot steps in place and a pull
+      # leads it. True: a zero command stops the clock (frequency 0) and the robot stands, as in Booster Gym;
+      # standing stiffly, it neither follows a pull nor steps to recover from a push (docs/RESULTS.md).
+      stand_when_still=False,
       gait_frequency=(1.0, 2.0),  # Hz
       terminate_height=0.45,  # m, trunk height above the ground
       reset_joint_noise=0.05, reset_xy=1.0, reset_lin_vel=0.1,
@@ -85,7 +87,7 @@ def get_config() -> ml_collections.ConfigDict:
       force_curriculum_end=0.5,  # curriculum level at which the force range reaches its end value
       # > 0: force and torque bounds grow from 0 until this level (not in the paper, which starts at +-50 N;
       # standing is an actively balanced skill for the T1, see docs/RESULTS.md). 0: off.
-      force_warmup=0.0,
+      force_warmup=0.1,
       push_interval_s=(4.0, 8.0),
       push_velocity=(0.0, 0.6),  # max velocity impulse (m/s) at curriculum 0 and 1
       terrain_switch=0.5,  # curriculum level from which terrain=curriculum is rough

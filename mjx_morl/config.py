@@ -14,6 +14,15 @@ import ml_collections
 
 from configs import t1 as t1_config
 
+# What a stored config that predates one of these fields ran with: the value from before the field existed, where
+# today's default in configs/t1.py is another. Every other missing field takes today's default, which kept the
+# behaviour from before it.
+BEFORE_FIELD = {
+    "env.solver_iterations": 3, "env.ls_iterations": 5,  # the robot file's
+    "env.stand_when_still": True,
+    "perturb.force_warmup": 0.0,
+}
+
 # Fields that may change when a run is resumed: how long it runs and how the host loop logs and saves.
 # Everything else changes what is computed, so a resume with another value would not continue the same run.
 RESUMABLE = ("num_timesteps", "run.")
@@ -119,10 +128,15 @@ def to_json(cfg: ml_collections.ConfigDict) -> str:
 def from_json(text: str) -> ml_collections.ConfigDict:
   """The locked config of `to_json`'s output; JSON lists come back as the tuples the config files use.
 
-  A config stored before a field was added to `configs/t1.py` gets that field at its default there, so older
-  checkpoints and exports still load: a new field's default must keep the behaviour from before it existed.
+  A config stored before a field was added to `configs/t1.py` gets that field's value from `BEFORE_FIELD`, else
+  its default there, so older checkpoints and exports still load and run as they were trained.
   """
-  cfg = ml_collections.ConfigDict(_with_defaults(_tuples(json.loads(text)), t1_config.get_config().to_dict()))
+  stored = _tuples(json.loads(text))
+  for key, value in BEFORE_FIELD.items():
+    section, field = key.split(".")
+    if isinstance(stored.get(section), dict):
+      stored[section].setdefault(field, value)
+  cfg = ml_collections.ConfigDict(_with_defaults(stored, t1_config.get_config().to_dict()))
   cfg.lock()
   return cfg
 

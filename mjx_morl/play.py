@@ -140,7 +140,8 @@ def main(argv=None):
                       help="initial w_c,w_f,w_r (default 1,1,1; a baseline / SORL policy always gets its training one)")
   parser.add_argument("--terrain", choices=tuple(robot.SCENES), default="flat")
   parser.add_argument("--step_in_place", action="store_true",
-                      help="run the gait clock at zero command too, so a pull can lead the robot")
+                      help="run the gait clock at zero command too, so a pull can lead the robot (for a "
+                           "policy trained standing; one trained stepping in place does so anyway)")
   args = parser.parse_args(argv)
   policy = NumpyPolicy.load(args.policy)
   if args.step_in_place:

@@ -72,7 +72,7 @@ def main(argv=None) -> None:
   parser.add_argument("dirs", nargs="+", help="training workdirs, each with a metrics.jsonl")
   parser.add_argument("--out", default="ablation.png", help="output image")
   parser.add_argument("--alpha", type=float, default=0.05,
-                      help="EMA weight of the newest value (one point per train step: ~450 in a 90 M-step run)")
+                      help="EMA weight of the newest value (one point per train step: ~1,500 in a 300 M-step run)")
   args = parser.parse_args(argv)
   runs = {pathlib.Path(d).resolve().name: load_metrics(d) for d in args.dirs}
   if len(runs) != len(args.dirs):

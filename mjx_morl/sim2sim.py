@@ -310,7 +310,8 @@ def main(argv=None):
   parser.add_argument("--terrain", choices=tuple(robot.SCENES), default="flat")
   parser.add_argument("--video", default=None, help="mp4 path (offscreen rendering with EGL or OSMesa)")
   parser.add_argument("--step_in_place", action="store_true",
-                      help="run the gait clock at zero command too, so a pull can lead the robot")
+                      help="run the gait clock at zero command too, so a pull can lead the robot (for a "
+                           "policy trained standing; one trained stepping in place does so anyway)")
   args = parser.parse_args(argv)
   policy = NumpyPolicy.load(args.policy)
   if args.step_in_place:

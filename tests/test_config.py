@@ -64,12 +64,24 @@ def test_json_round_trip():
   assert config_lib.incompatible_keys(cfg, back) == []
 
 
+def test_before_field_names_fields_whose_default_changed():
+  defaults = config_lib.load(SMOKE)
+  for key, value in config_lib.BEFORE_FIELD.items():
+    section, field = key.split(".")
+    assert field in defaults[section], key
+    assert defaults[section][field] != value, f"{key}: today's default already is {value}; drop it"
+
+
 def test_stored_configs_from_before_a_field_get_its_default():
   stored = json.loads(config_lib.to_json(config_lib.load(SMOKE)))
-  del stored["perturb"]["force_warmup"], stored["env"]["solver_iterations"]
+  del stored["perturb"]["force_warmup"], stored["env"]["solver_iterations"], stored["env"]["stand_when_still"]
+  del stored["env"]["still_probability"]
   del stored["reward"]["scales"]["feet_swing"]  # a run's reward terms are its own: not filled in
   back = config_lib.from_json(json.dumps(stored))
-  assert back.perturb.force_warmup == 0.0 and back.env.solver_iterations == 3
+  # Fields whose default changed take the value they had before they existed, the others today's default.
+  assert back.perturb.force_warmup == 0.0 and back.env.solver_iterations == 3 and back.env.stand_when_still is True
+  assert back.env.ls_iterations == config_lib.load(SMOKE).env.ls_iterations  # stored: kept
+  assert back.env.still_probability == config_lib.load(SMOKE).env.still_probability
   assert "feet_swing" not in back.reward.scales
   assert back.num_envs == 4  # stored values stay
 

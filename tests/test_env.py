@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from configs import t1 as t1_config
+from mjx_morl import config as config_lib
 from mjx_morl import robot
 from mjx_morl.envs import t1
 
@@ -159,17 +160,20 @@ def test_bad_config_values_raise_clear_errors(edit, message):
     t1.T1Env(c.env, c.reward, c.perturb)
 
 
-def test_zero_command_stands_unless_stand_when_still_is_off(eval_env, eval_fns, smoke_config):
+def test_zero_command_stands_unless_stand_when_still_is_off(eval_fns, smoke_config):
   """A zero command stops the gait clock (Booster Gym's standing); with stand_when_still=False it keeps running."""
   reset, _, _ = eval_fns
   state = jax.tree.map(lambda x: x[0], reset(jax.random.split(jax.random.PRNGKey(2), N)))
   zero, walk = jnp.zeros(3), jnp.array([0.5, 0.0, 0.0])
   default_f = 0.5 * sum(smoke_config.env.gait_frequency)
+  s = copy.deepcopy(smoke_config)
+  s.env.stand_when_still = True
+  standing = t1.T1Env(s.env, s.reward, s.perturb, evaluation=True)
   c = copy.deepcopy(smoke_config)
   c.env.stand_when_still = False
   stepping = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
-  assert float(eval_env.set_conditions(state, command=zero).info.gait_frequency) == 0.0
-  assert float(eval_env.set_conditions(state, command=walk).info.gait_frequency) == pytest.approx(default_f)
+  assert float(standing.set_conditions(state, command=zero).info.gait_frequency) == 0.0
+  assert float(standing.set_conditions(state, command=walk).info.gait_frequency) == pytest.approx(default_f)
   assert float(stepping.set_conditions(state, command=zero).info.gait_frequency) == pytest.approx(default_f)
   # Training: still commands (zero) keep a sampled frequency in the range when the robot steps in place.
   c.env.still_probability = 1.0
@@ -190,9 +194,9 @@ def test_solver_iterations_reach_the_mjx_model():
   env = t1.T1Env(c.env, c.reward, c.perturb)
   assert (env.mjx_model.opt.iterations, env.mjx_model.opt.ls_iterations) == (1, 4)
   assert (env.mj_model.opt.iterations, env.mj_model.opt.ls_iterations) == (1, 4)
-  default = t1_config.get_config().env
-  file_opt = robot.load_model("flat").opt  # the config states the file's values
-  assert (file_opt.iterations, file_opt.ls_iterations) == (default.solver_iterations, default.ls_iterations)
+  file_opt = robot.load_model("flat").opt  # what configs stored before the fields existed ran with
+  before = config_lib.BEFORE_FIELD
+  assert (file_opt.iterations, file_opt.ls_iterations) == (before["env.solver_iterations"], before["env.ls_iterations"])
 
 
 def test_curriculum_scene_switches_ground_without_rebuilding():

@@ -171,10 +171,13 @@ def test_peak_rms_torque_synthetic():
 
 
 def test_stepping_in_place_changes_only_the_gait_at_zero_command(policy, smoke_config):
-  stepping = evaluate.stepping_in_place(policy)
+  standing_config = policy.config.copy_and_resolve_references()
+  standing_config.env.stand_when_still = True
+  standing = policy._replace(config=standing_config)
+  stepping = evaluate.stepping_in_place(standing)
   assert stepping.name == "smoke_step" and stepping.params is policy.params
-  assert stepping.config.env.stand_when_still is False and policy.config.env.stand_when_still is True
-  changed = {k for k in smoke_config.env if stepping.config.env[k] != policy.config.env[k]}
+  assert stepping.config.env.stand_when_still is False and standing.config.env.stand_when_still is True
+  changed = {k for k in smoke_config.env if stepping.config.env[k] != standing.config.env[k]}
   assert changed == {"stand_when_still"}
   assert evaluate.evaluator(stepping.config).env.cfg.stand_when_still is False
 

@@ -86,7 +86,7 @@ def test_stand_when_still(exported, params, jax_targets, smoke_config):
   runs = {}
   for stand in (True, False):
     policy = NumpyPolicy.load(exported)
-    assert policy.stand_when_still  # the export's value, c.env.stand_when_still
+    assert policy.stand_when_still is c.stand_when_still  # the export's value
     policy.stand_when_still = stand
     inputs = dict(_random_inputs(rng), command=np.zeros(3))
     runs[stand] = [policy.act(**inputs) for _ in range(3)]

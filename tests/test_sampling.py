@@ -32,7 +32,8 @@ def test_unknown_mode_is_refused():
 
 @pytest.mark.parametrize("level,bound", [(0.0, 50.0), (1.0, 20.0)])
 def test_force_range_curriculum_and_release(smoke_config, level, bound):
-  cfg = smoke_config.perturb
+  cfg = smoke_config.perturb.copy_and_resolve_references()
+  cfg.force_warmup = 0.0  # the paper's range alone (the warm-up is tested below)
   sample = jax.vmap(lambda k: perturbations.sample_wrench(k, cfg, jnp.asarray(level), 0.02))
   wrench = sample(jax.random.split(jax.random.PRNGKey(2), N))
   f = np.asarray(wrench.force)
@@ -52,6 +53,7 @@ def test_force_warmup_scales_the_bounds_up_from_zero(smoke_config, level, scale)
   cfg = smoke_config.perturb.copy_and_resolve_references()
   keys = jax.random.split(jax.random.PRNGKey(3), N)
   sample = lambda c: jax.vmap(lambda k: perturbations.sample_wrench(k, c, jnp.asarray(level), 0.02))(keys)
+  cfg.force_warmup = 0.0
   plain = sample(cfg)
   cfg.force_warmup = 0.1
   warmed = sample(cfg)

@@ -14,16 +14,26 @@ FIELDS = {"mean_velocity", "force_velocity", "tracking_error", "compliance_error
           "min_height", "video"}
 
 
-@pytest.fixture(scope="module")
-def exported(smoke_config, tmp_path_factory):
-  """A freshly initialized policy, exported."""
-  c = smoke_config
+def _export_fresh(c, path):
   obs_size = {"actor": t1.ACTOR_SIZE, "history": t1.ACTOR_SIZE * c.env.history_length,
               "privileged": t1.PRIVILEGED_SIZE}
   nets = networks.make_networks(c.network, obs_size, 12, len(rewards.OBJECTIVES))
-  path = tmp_path_factory.mktemp("sim2sim") / "fresh.npz"
   export.export_policy(c, networks.init_params(nets, jax.random.PRNGKey(0), obs_size, 12), path)
   return path
+
+
+@pytest.fixture(scope="module")
+def exported(smoke_config, tmp_path_factory):
+  """A freshly initialized policy, exported."""
+  return _export_fresh(smoke_config, tmp_path_factory.mktemp("sim2sim") / "fresh.npz")
+
+
+@pytest.fixture(scope="module")
+def exported_standing(smoke_config, tmp_path_factory):
+  """The same, as trained with env.stand_when_still=True."""
+  c = smoke_config.copy_and_resolve_references()
+  c.env.stand_when_still = True
+  return _export_fresh(c, tmp_path_factory.mktemp("sim2sim") / "standing.npz")
 
 
 @pytest.fixture(scope="module")
@@ -86,12 +96,16 @@ def test_cli_prints_report(exported):
 
 
 @pytest.mark.parametrize("module, runner", [(sim2sim, "run"), (play, "play")])
-@pytest.mark.parametrize("flag, stands", [((), True), (("--step_in_place",), False)])
-def test_step_in_place_flag_runs_the_gait_clock_at_zero_command(exported, monkeypatch, module, runner, flag, stands):
+@pytest.mark.parametrize("policy_fixture, flag, stands", [
+    ("exported_standing", (), True), ("exported_standing", ("--step_in_place",), False),
+    ("exported", (), False)])  # smoke_config, like configs/t1.py, trains stepping in place
+def test_step_in_place_flag_runs_the_gait_clock_at_zero_command(request, monkeypatch, module, runner, policy_fixture,
+                                                                 flag, stands):
+  path = request.getfixturevalue(policy_fixture)
   seen = []
   monkeypatch.setattr(module, runner, lambda policy, *a, **k: seen.append(policy.stand_when_still))
   monkeypatch.setattr(sim2sim, "report", lambda *a: "")
-  module.main([f"--policy={exported}", *flag])
+  module.main([f"--policy={path}", *flag])
   assert seen == [stands]
 
 
