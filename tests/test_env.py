@@ -188,6 +188,19 @@ def test_zero_command_stands_unless_stand_when_still_is_off(eval_fns, smoke_conf
     assert float(still_standing._sample_command(key)[2]) == 0.0  # pylint: disable=protected-access
 
 
+def test_env_keeps_its_own_copy_of_the_config():
+  """Editing a ConfigDict after building an env must not change the env (it reads cfg on every sample)."""
+  c = _config()
+  env = t1.T1Env(c.env, c.reward, c.perturb)
+  c.env.stand_when_still = not c.env.stand_when_still
+  c.perturb.force_range = (1.0, 1.0)
+  c.reward.tracking_sigma = 9.0
+  fresh = _config()
+  assert env.cfg.stand_when_still == fresh.env.stand_when_still
+  assert tuple(env.perturb_cfg.force_range) == tuple(fresh.perturb.force_range)
+  assert env.reward_cfg.tracking_sigma == fresh.reward.tracking_sigma
+
+
 def test_solver_iterations_reach_the_mjx_model():
   c = _config()
   c.env.update(dict(solver_iterations=1, ls_iterations=4))

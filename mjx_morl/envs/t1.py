@@ -6,6 +6,8 @@ typed `EnvInfo` (command, gait, preference, force process, push timer, domain pa
 curriculum level). The PD law runs at the physics rate inside `step`, so gains are randomized per env and a
 deploy loop reproduces it exactly: tau = clip(kp (q_target - q) - kd qdot, -tau_lim, tau_lim).
 """
+import copy
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -85,6 +87,8 @@ class T1Env:
         command, preference and force with `set_conditions`.
     """
     _check(env_cfg, reward_cfg, perturb_cfg)
+    # Own copies: a caller editing its ConfigDict later must not change this env's Python-side behaviour.
+    env_cfg, reward_cfg, perturb_cfg = copy.deepcopy((env_cfg, reward_cfg, perturb_cfg))
     self.cfg, self.reward_cfg, self.perturb_cfg, self.evaluation = env_cfg, reward_cfg, perturb_cfg, evaluation
     self.mj_model = robot.load_model(env_cfg.terrain)
     opt = self.mj_model.opt
