@@ -166,10 +166,9 @@ def test_zero_command_stands_unless_stand_when_still_is_off(eval_fns, smoke_conf
   state = jax.tree.map(lambda x: x[0], reset(jax.random.split(jax.random.PRNGKey(2), N)))
   zero, walk = jnp.zeros(3), jnp.array([0.5, 0.0, 0.0])
   default_f = 0.5 * sum(smoke_config.env.gait_frequency)
-  s = copy.deepcopy(smoke_config)
-  s.env.stand_when_still = True
-  standing = t1.T1Env(s.env, s.reward, s.perturb, evaluation=True)
-  c = copy.deepcopy(smoke_config)
+  c = copy.deepcopy(smoke_config)  # each env copies the sections it is built from, so one copy serves all four
+  c.env.stand_when_still = True
+  standing = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
   c.env.stand_when_still = False
   stepping = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
   assert float(standing.set_conditions(state, command=zero).info.gait_frequency) == 0.0
@@ -178,9 +177,8 @@ def test_zero_command_stands_unless_stand_when_still_is_off(eval_fns, smoke_conf
   # Training: still commands (zero) keep a sampled frequency in the range when the robot steps in place.
   c.env.still_probability = 1.0
   still_stepping = t1.T1Env(c.env, c.reward, c.perturb)
-  standing_cfg = copy.deepcopy(c.env)
-  standing_cfg.stand_when_still = True
-  still_standing = t1.T1Env(standing_cfg, c.reward, c.perturb)
+  c.env.stand_when_still = True
+  still_standing = t1.T1Env(c.env, c.reward, c.perturb)
   for key in jax.random.split(jax.random.PRNGKey(3), 4):
     command, _, frequency = still_stepping._sample_command(key)  # pylint: disable=protected-access
     assert float(jnp.abs(command).max()) == 0.0
