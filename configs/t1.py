@@ -124,5 +124,9 @@ def get_config() -> ml_collections.ConfigDict:
       # False: checkpoints leave out the env states (~4 MB instead of ~180 MB at 8192 envs), e.g. to carry a run
       # to another machine; resuming from one starts fresh episodes at the saved curriculum level.
       checkpoint_env_states=True,
+      # An exported policy (.npz of mjx_morl.export) that seeds a new run: its encoder, actor and normalizer, e.g.
+      # to fine-tune it under changed rewards (mjx_morl/warm_start.py). "": from scratch. A workdir holding a
+      # checkpoint resumes that instead.
+      init_policy="",
   ))
   return c

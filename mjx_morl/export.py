@@ -100,19 +100,19 @@ def load_params(path) -> tuple[ml_collections.ConfigDict, networks.PolicyParams]
   exported = lambda stat: {k: jnp.asarray(arrays[f"normalizer/{k}/{stat}"]) for k in inference.NORMALIZED}
   normalizer = template.normalizer.replace(mean={**template.normalizer.mean, **exported("mean")},
                                            std={**template.normalizer.std, **exported("std")})
-  modules = {name: _module_params(arrays, name, getattr(template, name)) for name in inference.NETWORKS}
+  modules = {name: module_params(arrays, name, getattr(template, name)) for name in inference.NETWORKS}
   return config, params.replace(normalizer=normalizer, **modules)
 
 
-def _module_params(arrays: dict, name: str, template: dict) -> dict:
-  """The Brax layout {'params': {'hidden_i': {kernel, bias}}}, checked against the stored config's shapes."""
+def module_params(arrays: dict, name: str, template: dict) -> dict:
+  """Network `name` of an export in the Brax layout {'params': {'hidden_i': {kernel, bias}}} of `template`."""
   layers = {}
   for layer, shapes in template["params"].items():
     layers[layer] = {}
     for p, like in shapes.items():
       x = arrays[f"{name}/{layer}/{p}"]
       if x.shape != like.shape:
-        raise ValueError(f"{name}/{layer}/{p} has shape {x.shape}; the stored config builds {like.shape}")
+        raise ValueError(f"{name}/{layer}/{p} has shape {x.shape}; the config builds {like.shape}")
       layers[layer][p] = jnp.asarray(x)
   return {"params": layers}
 

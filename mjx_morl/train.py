@@ -19,7 +19,7 @@ import tqdm
 from absl import app, flags, logging
 from ml_collections import config_flags
 
-from mjx_morl import checkpoint, networks, ppo
+from mjx_morl import checkpoint, networks, ppo, warm_start
 from mjx_morl import config as config_lib
 from mjx_morl.envs import t1
 
@@ -63,9 +63,15 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
   saved_cfg = None if resume_step is None else checkpoint.load_config(workdir, resume_step)
   if saved_cfg is not None:  # refuse before compiling anything
     config_lib.check_resumable(saved_cfg, cfg)
+    if cfg.run.init_policy:
+      log(f"run.init_policy is not used: resuming checkpoint {resume_step} of {workdir}")
+  init_arrays = warm_start.load(cfg) if cfg.run.init_policy and saved_cfg is None else None
   built = setup(cfg) if built is None else built
   if saved_cfg is None:
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
+    if init_arrays is not None:
+      state = warm_start.seed(cfg, built.env, built.nets, built.sharding, state, init_arrays)
+      log(f"seeded the encoder, actor and normalizer from {cfg.run.init_policy}")
   else:
     fresh = (None if checkpoint.holds_env_states(saved_cfg)
              else _fresh_env_state(cfg, built, resume_step * sizes.env_steps_per_train_step, resume_step))
@@ -210,7 +216,7 @@ def main(argv):
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
   try:
     run(f.config, f.workdir, max_calls=f.max_calls, log=lambda s: tqdm.tqdm.write(s))
-  except (ValueError, checkpoint.CheckpointError, Diverged) as e:
+  except (ValueError, FileNotFoundError, checkpoint.CheckpointError, Diverged) as e:
     sys.exit(f"FATAL: {e}")
   except KeyboardInterrupt:
     sys.exit(130)

@@ -11,7 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_morl import checkpoint, train
+from mjx_morl import checkpoint, export, ppo, train
+from mjx_morl.envs import t1
 from mjx_morl import config as config_lib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -192,3 +193,56 @@ def test_cli_sizes_that_do_not_divide(tmp_path):
   assert proc.returncode != 0
   assert "ppo.num_minibatches" in proc.stderr and "divisor of 32" in proc.stderr
   assert not os.path.exists(os.path.join(tmp_path, "checkpoints"))
+
+
+@pytest.fixture(scope="module")
+def trained_export(uninterrupted, tmp_path_factory):
+  path = str(tmp_path_factory.mktemp("init") / "policy.npz")
+  export.export_policy(*checkpoint.restore_policy(uninterrupted[0]), path)
+  return path
+
+
+def test_init_policy_seeds_a_new_run_then_resume_ignores_it(smoke_config, built, uninterrupted, trained_export,
+                                                            tmp_path):
+  trained = uninterrupted[1]
+  cfg = smoke_config.copy_and_resolve_references()
+  cfg.run.init_policy = trained_export
+  messages = []
+  seeded = jax.device_get(train.run(cfg, str(tmp_path), max_calls=0, built=built, log=messages.append))
+  assert any("seeded" in m for m in messages)
+  fresh = jax.device_get(built.init_fn(jax.random.PRNGKey(cfg.seed)))
+  for name in ("encoder", "actor"):
+    _assert_same_run(getattr(seeded.params, name), getattr(trained.params, name))
+  for name in ("critic", "decoder", "log_std"):  # not in the export: as a fresh run's
+    _assert_same_run(getattr(seeded.params, name), getattr(fresh.params, name))
+  norm = seeded.params.normalizer
+  for key in ("actor", "history"):
+    np.testing.assert_array_equal(norm.mean[key], trained.params.normalizer.mean[key])
+    np.testing.assert_allclose(norm.std[key], trained.params.normalizer.std[key], rtol=1e-6)
+  assert int(norm.count) == cfg.num_timesteps
+  assert float(seeded.learning_rate) == pytest.approx(ppo.LR_BOUNDS[0])  # the KL schedule's floor
+  # The privileged statistics come from a rollout: the trunk moves, and sits above the ground.
+  privileged_std = norm.std["privileged"]
+  assert np.all(np.isfinite(privileged_std)) and np.all(privileged_std >= ppo.NORMALIZER_STD_MIN)
+  for name in ("linear_velocity", "height"):
+    assert np.all(privileged_std[t1.PRIVILEGED_SLICES[name]] > ppo.NORMALIZER_STD_MIN), name
+  assert 0.2 < norm.mean["privileged"][t1.PRIVILEGED_SLICES["height"]][0] < 1.0
+
+  messages = []
+  finished = jax.device_get(train.run(cfg, str(tmp_path), built=built, log=messages.append))
+  assert any("not used: resuming checkpoint 0" in m for m in messages)
+  assert int(finished.params.normalizer.count) == cfg.num_timesteps + int(finished.env_steps)
+  assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(finished.params))
+
+
+def test_init_policy_that_does_not_fit_is_refused_before_compiling(smoke_config, trained_export, tmp_path):
+  cfg = smoke_config.copy_and_resolve_references()
+  cfg.run.init_policy = trained_export
+  cfg.env.history_length = 2
+  cfg.network.actor_hidden = (8,)
+  with pytest.raises(ValueError, match=r"env.history_length: export 3 vs config 2.*actor layer sizes"):
+    train.run(cfg, str(tmp_path / "bad"), log=quiet)  # no `built`: a late check would compile first
+  cfg.run.init_policy = str(tmp_path / "missing.npz")
+  with pytest.raises(FileNotFoundError, match="No exported policy"):
+    train.run(cfg, str(tmp_path / "missing"), log=quiet)
+  assert not os.path.exists(tmp_path / "bad") and not os.path.exists(tmp_path / "missing")
