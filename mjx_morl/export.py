@@ -96,15 +96,24 @@ def load_params(path) -> tuple[ml_collections.ConfigDict, networks.PolicyParams]
   action_size = len(config.env.joint_names)
   nets = networks.make_networks(config.network, obs_size, action_size, len(rewards.OBJECTIVES))
   template = networks.init_params(nets, jax.random.PRNGKey(0), obs_size, action_size)
-  params = jax.tree.map(jnp.zeros_like, template)
+  params = jax.tree.map(jnp.zeros_like, template).replace(normalizer=template.normalizer)
+  return config, with_exported(params, arrays)
+
+
+def with_exported(params: networks.PolicyParams, arrays: dict) -> networks.PolicyParams:
+  """`params` with the encoder, actor and actor/history normalizer mean and std of an export's `arrays`.
+
+  Raises:
+    ValueError: an exported weight's shape differs from `params`'.
+  """
   exported = lambda stat: {k: jnp.asarray(arrays[f"normalizer/{k}/{stat}"]) for k in inference.NORMALIZED}
-  normalizer = template.normalizer.replace(mean={**template.normalizer.mean, **exported("mean")},
-                                           std={**template.normalizer.std, **exported("std")})
-  modules = {name: module_params(arrays, name, getattr(template, name)) for name in inference.NETWORKS}
-  return config, params.replace(normalizer=normalizer, **modules)
+  normalizer = params.normalizer.replace(mean={**params.normalizer.mean, **exported("mean")},
+                                         std={**params.normalizer.std, **exported("std")})
+  modules = {name: _module_params(arrays, name, getattr(params, name)) for name in inference.NETWORKS}
+  return params.replace(normalizer=normalizer, **modules)
 
 
-def module_params(arrays: dict, name: str, template: dict) -> dict:
+def _module_params(arrays: dict, name: str, template: dict) -> dict:
   """Network `name` of an export in the Brax layout {'params': {'hidden_i': {kernel, bias}}} of `template`."""
   layers = {}
   for layer, shapes in template["params"].items():

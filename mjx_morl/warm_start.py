@@ -45,15 +45,11 @@ def load(cfg) -> dict:
 def seed(cfg, env: t1.T1Env, nets: networks.Networks, sharding: ppo.TrainState, state: ppo.TrainState,
          arrays: dict) -> ppo.TrainState:
   """`state` (a fresh run's) with the exported encoder, actor and normalizer, placed like `sharding`."""
-  params = state.params.replace(**{name: export.module_params(arrays, name, getattr(state.params, name))
-                                   for name in inference.NETWORKS})
-  exported = lambda stat: {k: jnp.asarray(arrays[f"normalizer/{k}/{stat}"]) for k in inference.NORMALIZED}
-  mean, std = exported("mean"), exported("std")
-  params = params.replace(normalizer=params.normalizer.replace(
-      mean={**params.normalizer.mean, **mean}, std={**params.normalizer.std, **std}))
+  params = export.with_exported(state.params, arrays)
   privileged = np.asarray(_privileged_rollout(cfg, env, nets, params, jax.random.fold_in(state.rng, 1)))
-  mean["privileged"] = jnp.asarray(privileged.mean(axis=0), jnp.float32)
-  std["privileged"] = jnp.asarray(np.maximum(privileged.std(axis=0), ppo.NORMALIZER_STD_MIN), jnp.float32)
+  mean = {**params.normalizer.mean, "privileged": jnp.asarray(privileged.mean(axis=0), jnp.float32)}
+  std = {**params.normalizer.std,
+         "privileged": jnp.asarray(np.maximum(privileged.std(axis=0), ppo.NORMALIZER_STD_MIN), jnp.float32)}
   count = int(cfg.num_timesteps)
   normalizer = params.normalizer.replace(
       mean=mean, std=std, summed_variance={k: jnp.square(s) * count for k, s in std.items()},
