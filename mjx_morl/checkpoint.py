@@ -127,8 +127,7 @@ def restore_policy(workdir: str, step: int | None = None):
   """
   cfg = load_config(workdir, step)
   mngr, step = _open(workdir, step)
-  obs_size = {"actor": t1.ACTOR_SIZE, "history": t1.ACTOR_SIZE * cfg.env.history_length,
-              "privileged": t1.PRIVILEGED_SIZE}
+  obs_size = t1.observation_sizes(cfg.env.history_length)
   action_size, num_objectives = len(cfg.env.joint_names), len(rewards.OBJECTIVES)
   nets = networks.make_networks(cfg.network, obs_size, action_size, num_objectives)
   template = jax.eval_shape(lambda k: networks.init_params(nets, k, obs_size, action_size), jax.random.PRNGKey(0))

@@ -91,8 +91,7 @@ def load_params(path) -> tuple[ml_collections.ConfigDict, networks.PolicyParams]
   """
   arrays, meta = inference.load_arrays(path)
   config = config_lib.from_json(json.dumps(meta["config"]))
-  obs_size = {"actor": t1.ACTOR_SIZE, "history": t1.ACTOR_SIZE * config.env.history_length,
-              "privileged": t1.PRIVILEGED_SIZE}
+  obs_size = t1.observation_sizes(config.env.history_length)
   action_size = len(config.env.joint_names)
   nets = networks.make_networks(config.network, obs_size, action_size, len(rewards.OBJECTIVES))
   template = networks.init_params(nets, jax.random.PRNGKey(0), obs_size, action_size)

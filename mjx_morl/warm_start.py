@@ -27,9 +27,9 @@ def load(cfg) -> dict:
   """
   path = cfg.run.init_policy
   arrays, meta = inference.load_arrays(path)
-  n = cfg.network
-  built = {"encoder": [t1.ACTOR_SIZE * cfg.env.history_length, *n.encoder_hidden, n.latent_size],
-           "actor": [t1.ACTOR_SIZE + n.latent_size, *n.actor_hidden, len(cfg.env.joint_names)]}
+  n, obs_size = cfg.network, t1.observation_sizes(cfg.env.history_length)
+  built = {"encoder": [obs_size["history"], *n.encoder_hidden, n.latent_size],
+           "actor": [obs_size["actor"] + n.latent_size, *n.actor_hidden, len(cfg.env.joint_names)]}
   differ = [f"{key}: export {a!r} vs config {b!r}" for key, a, b in (
       ("network.activation", meta["activation"], n.activation),
       ("env.joint_names", meta["joint_names"], list(cfg.env.joint_names)),

@@ -75,6 +75,11 @@ class EnvState:
   info: EnvInfo
 
 
+def observation_sizes(history_length: int) -> dict:
+  """Sizes of the actor, history and privileged observations; needs no env (e.g. to rebuild saved networks)."""
+  return {"actor": ACTOR_SIZE, "history": ACTOR_SIZE * history_length, "privileged": PRIVILEGED_SIZE}
+
+
 class T1Env:
   """`reset(rng) -> EnvState`, `step(state, action) -> EnvState`, `auto_reset(state) -> EnvState`."""
 
@@ -124,7 +129,7 @@ class T1Env:
 
   @property
   def observation_size(self) -> dict:
-    return {"actor": ACTOR_SIZE, "history": ACTOR_SIZE * self.history_length, "privileged": PRIVILEGED_SIZE}
+    return observation_sizes(self.history_length)
 
   # ---------------------------------------------------------------------------------------------- reset
   def reset(self, rng: jax.Array, curriculum: jax.Array | float = 0.0) -> EnvState:
