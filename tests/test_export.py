@@ -17,20 +17,16 @@ PREFERENCE = (0.5, 1.5, 1.2)
 COMMAND = (0.4, -0.2, 0.3)
 
 
-def _obs_size(config):
-  return {"actor": t1.ACTOR_SIZE, "history": t1.ACTOR_SIZE * config.env.history_length,
-          "privileged": t1.PRIVILEGED_SIZE}
-
-
 @pytest.fixture(scope="module")
 def nets(smoke_config):
-  return networks.make_networks(smoke_config.network, _obs_size(smoke_config), 12, len(rewards.OBJECTIVES))
+  obs_size = t1.observation_sizes(smoke_config.env.history_length)
+  return networks.make_networks(smoke_config.network, obs_size, 12, len(rewards.OBJECTIVES))
 
 
 @pytest.fixture(scope="module")
 def params(nets, smoke_config):
   """Fresh weights and a normalizer moved away from the identity, so that every exported array matters."""
-  obs_size = _obs_size(smoke_config)
+  obs_size = t1.observation_sizes(smoke_config.env.history_length)
   p = networks.init_params(nets, jax.random.PRNGKey(3), obs_size, 12)
   keys = dict(zip(("mean", "std", "bias"), jax.random.split(jax.random.PRNGKey(4), 3)))
   mean = {k: 0.2 * jax.random.normal(jax.random.fold_in(keys["mean"], i), (n,))

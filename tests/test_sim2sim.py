@@ -15,8 +15,7 @@ FIELDS = {"mean_velocity", "force_velocity", "tracking_error", "compliance_error
 
 
 def _export_fresh(c, path):
-  obs_size = {"actor": t1.ACTOR_SIZE, "history": t1.ACTOR_SIZE * c.env.history_length,
-              "privileged": t1.PRIVILEGED_SIZE}
+  obs_size = t1.observation_sizes(c.env.history_length)
   nets = networks.make_networks(c.network, obs_size, 12, len(rewards.OBJECTIVES))
   export.export_policy(c, networks.init_params(nets, jax.random.PRNGKey(0), obs_size, 12), path)
   return path
