@@ -5,7 +5,7 @@ import os
 import pytest
 
 from mjx_morl import config as config_lib
-from mjx_morl import export
+from mjx_morl import export, warm_start
 from mjx_morl.envs import t1
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -87,10 +87,22 @@ def test_stored_configs_from_before_a_field_get_its_default():
 
 
 def test_shipped_policies_load_and_build_their_env():
-  for name in ("t1_morl", "t1_baseline"):
+  for name in ("t1_morl", "t1_morl_stage1", "t1_baseline"):
     cfg, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
     env = t1.T1Env(cfg.env, cfg.reward, cfg.perturb, evaluation=True)
     assert env.action_size == 12
+
+
+def test_shipped_morl_policies_were_trained_by_their_config_files():
+  # Stage 1 is configs/t1.py's run; the shipped policy is stage 2, configs/t1_finetune.py seeded from stage 1.
+  for name, config_file in (("t1_morl_stage1", "t1.py"), ("t1_morl", "t1_finetune.py")):
+    trained, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
+    assert config_lib.incompatible_keys(trained, config_lib.load(os.path.join(ROOT, "configs", config_file))) == []
+  finetune = config_lib.load(os.path.join(ROOT, "configs", "t1_finetune.py"))
+  assert finetune.run.init_policy == "policies/t1_morl_stage1.npz"  # relative to the root, where train runs
+  finetune.run.init_policy = os.path.join(ROOT, finetune.run.init_policy)
+  arrays = warm_start.load(finetune)  # raises if the export does not fit the config's networks
+  assert {"actor/hidden_0/kernel", "normalizer/actor/mean"} <= set(arrays)
 
 
 def test_resume_compatibility():

@@ -1,0 +1,24 @@
+"""MORL, stage 2: the stage-1 policy of `configs/t1.py` trained on at the last curriculum level throughout.
+
+The shipped `policies/t1_morl.npz` is this run (docs/RESULTS.md, twenty-second session); it seeds from
+`policies/t1_morl_stage1.npz`, the export of `configs/t1.py`'s run. Run it from the project root.
+"""
+import ml_collections
+
+from configs import t1
+
+
+def get_config() -> ml_collections.ConfigDict:
+  c = t1.get_config()
+  c.num_timesteps = 140_000_000  # the shipped run stopped at 140.2 M env steps
+  c.run.init_policy = "policies/t1_morl_stage1.npz"
+  # Sharper than Booster Gym's 0.25: walking at 1 m/s then pays more than the slower gait stage 1 settled in
+  # (re-scored in docs/RESULTS.md, seventeenth session).
+  c.reward.tracking_sigma = 0.15
+  # The last curriculum level from the first step: full penalties, 20 N / 5 N m forces, 0.6 m/s pushes.
+  c.reward.penalty_curriculum = (1.0, 0.0)
+  c.perturb.force_warmup = 0.0
+  c.perturb.force_range = (20.0, 20.0)
+  c.perturb.torque_range = (5.0, 5.0)
+  c.perturb.push_velocity = (0.6, 0.6)
+  return c
