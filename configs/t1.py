@@ -14,8 +14,8 @@ def get_config() -> ml_collections.ConfigDict:
   c = ml_collections.ConfigDict()
   c.seed = 0
   c.num_envs = 8192  # MJX is latency-bound: a large batch costs little more per step than a small one
-  # ~11 min at the 453 k env steps/s of one H100 (+1.5 min compile). It also sets the curriculum: the level is
-  # env_steps / num_timesteps. The shipped MORL policy is this schedule stopped at 245 M (docs/RESULTS.md).
+  # The schedule: the curriculum level is env_steps / num_timesteps. The run stops earlier, at
+  # run.stop_at_env_steps, as stage 1 of the shipped MORL policy did (docs/RESULTS.md).
   c.num_timesteps = 300_000_000
 
   c.env = ml_collections.ConfigDict(dict(
@@ -119,6 +119,9 @@ def get_config() -> ml_collections.ConfigDict:
   c.run = ml_collections.ConfigDict(dict(
       steps_per_call=1,  # train steps per jitted call
       log_every=1,  # calls between metric lines
+      # 0: run the whole schedule (num_timesteps). Else stop at the first train step reaching it, the curriculum
+      # still following num_timesteps: ~9 min at the 458 k env steps/s of one H100 (+1.5 min compile).
+      stop_at_env_steps=244_800_000,
       checkpoint_every=50,  # calls between checkpoints
       keep_checkpoints=3,
       # False: checkpoints leave out the env states (~4 MB instead of ~180 MB at 8192 envs), e.g. to carry a run

@@ -13,6 +13,7 @@ def get_config() -> ml_collections.ConfigDict:
   # The shipped run stopped at 140.2 M env steps. Its first call ran with 100 M, the sample count the warm start
   # gives the normalizer statistics (nothing else here depends on num_timesteps: the curriculum ranges are pinned).
   c.num_timesteps = 140_000_000
+  c.run.stop_at_env_steps = 0  # the whole run
   c.run.init_policy = "policies/t1_morl_stage1.npz"
   # Sharper than Booster Gym's 0.25: walking at 1 m/s then pays more than the slower gait stage 1 settled in
   # (re-scored in docs/RESULTS.md, seventeenth session).

@@ -36,7 +36,8 @@ class Sizes:
   num_devices: int
   envs_per_device: int
   env_steps_per_train_step: int  # num_envs * unroll_length
-  num_train_steps: int  # ceil(num_timesteps / env_steps_per_train_step)
+  num_train_steps: int  # ceil(num_timesteps / env_steps_per_train_step): the schedule's length
+  last_train_step: int  # where the run stops: num_train_steps, or earlier under run.stop_at_env_steps
   num_calls: int  # ceil(num_train_steps / run.steps_per_call)
   minibatch_size: int  # samples per gradient step
   gradient_steps_per_train_step: int
@@ -102,6 +103,8 @@ def validate(cfg: ml_collections.ConfigDict, num_devices: int) -> None:
                   "--config.reward.only_positive=False with --config.network.vector_critic=True")
   if cfg.num_timesteps < 1:
     errors.append(f"num_timesteps must be >= 1, got {cfg.num_timesteps}")
+  if cfg.run.stop_at_env_steps < 0:
+    errors.append(f"run.stop_at_env_steps must be >= 0 (0: the whole schedule), got {cfg.run.stop_at_env_steps}")
   if cfg.run.steps_per_call < 1 or cfg.run.checkpoint_every < 1 or cfg.run.keep_checkpoints < 1:
     errors.append("run.steps_per_call, run.checkpoint_every and run.keep_checkpoints must be >= 1")
   if errors:
@@ -114,9 +117,12 @@ def derived_sizes(cfg: ml_collections.ConfigDict, num_devices: int) -> Sizes:
   p = cfg.ppo
   per_step = cfg.num_envs * p.unroll_length
   num_train_steps = math.ceil(cfg.num_timesteps / per_step)
+  stop = cfg.run.stop_at_env_steps
   return Sizes(
       num_devices=num_devices, envs_per_device=cfg.num_envs // num_devices, env_steps_per_train_step=per_step,
-      num_train_steps=num_train_steps, num_calls=math.ceil(num_train_steps / cfg.run.steps_per_call),
+      num_train_steps=num_train_steps,
+      last_train_step=min(num_train_steps, math.ceil(stop / per_step)) if stop else num_train_steps,
+      num_calls=math.ceil(num_train_steps / cfg.run.steps_per_call),
       minibatch_size=per_step // p.num_minibatches,
       gradient_steps_per_train_step=p.num_minibatches * p.num_updates_per_batch)
 

@@ -96,7 +96,7 @@ def _fresh_env_state(cfg, built: Setup, env_steps: int, resume_step: int):
 
 def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log):
   saved = int(state.iteration) if checkpoint.latest_step(workdir) is not None else None
-  total = sizes.num_train_steps * sizes.env_steps_per_train_step
+  total = sizes.last_train_step * sizes.env_steps_per_train_step
   writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
   bar = tqdm.tqdm(total=total, initial=min(int(state.env_steps), total), unit="step", unit_scale=True,
                   dynamic_ncols=True)
@@ -104,7 +104,7 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log):
   previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
   calls = 0
   try:
-    while int(state.iteration) < sizes.num_train_steps and (max_calls is None or calls < max_calls):
+    while int(state.iteration) < sizes.last_train_step and (max_calls is None or calls < max_calls):
       start = time.perf_counter()
       state, metrics = built.call(state)
       metrics = {k: float(np.mean(v)) for k, v in jax.device_get(metrics).items()}

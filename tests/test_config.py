@@ -35,6 +35,7 @@ def test_unknown_override_key_names_the_valid_keys():
     (dict(num_envs=4, ppo=dict(unroll_length=2, num_minibatches=4)), 4, "split evenly over 4 devices"),
     (dict(ppo=dict(lr_schedule="cosine")), 1, "lr_schedule"),
     (dict(network=dict(vector_critic=True)), 1, "only_positive=False"),
+    (dict(run=dict(stop_at_env_steps=-1)), 1, "stop_at_env_steps must be >= 0"),
 ])
 def test_sizes_that_do_not_divide_say_what_to_change(changes, devices, expected):
   cfg = config_lib.load(SMOKE)
@@ -51,7 +52,11 @@ def test_derived_sizes_do_not_mutate_the_config():
   sizes = config_lib.derived_sizes(cfg, 2)
   assert config_lib.to_json(cfg) == before
   assert sizes.env_steps_per_train_step == cfg.num_envs * cfg.ppo.unroll_length == 32
-  assert sizes.num_train_steps == 4  # ceil(100 / 32)
+  assert sizes.num_train_steps == sizes.last_train_step == 4  # ceil(100 / 32)
+  cfg.run.stop_at_env_steps = 33
+  assert config_lib.derived_sizes(cfg, 2).last_train_step == 2  # the first train step reaching it
+  cfg.run.stop_at_env_steps = 10_000
+  assert config_lib.derived_sizes(cfg, 2).last_train_step == 4  # never past the schedule
   assert sizes.envs_per_device == cfg.num_envs // 2
   assert sizes.minibatch_size == 32 // cfg.ppo.num_minibatches
 

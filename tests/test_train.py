@@ -115,6 +115,17 @@ def test_max_calls_then_resume_equals_uninterrupted(smoke_config, built, uninter
   _assert_same_run(jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet)), uninterrupted[1])
 
 
+def test_stop_at_env_steps_stops_early_then_resume_runs_the_schedule_to_its_end(smoke_config, built, uninterrupted,
+                                                                                 tmp_path):
+  workdir, cfg = str(tmp_path), smoke_config.copy_and_resolve_references()
+  sizes = config_lib.derived_sizes(cfg, jax.device_count())
+  cfg.run.stop_at_env_steps = sizes.env_steps_per_train_step - 1  # reached by the first train step
+  assert int(train.run(cfg, workdir, built=built, log=quiet).iteration) == checkpoint.latest_step(workdir) == 1
+  assert len(_lines(workdir)) == 1 < len(_lines(uninterrupted[0]))
+  cfg.run.stop_at_env_steps = 0  # the same schedule, so the run goes on as if it had never stopped
+  _assert_same_run(jax.device_get(train.run(cfg, workdir, built=built, log=quiet)), uninterrupted[1])
+
+
 def _size(path) -> int:
   return sum(os.path.getsize(os.path.join(root, f)) for root, _, files in os.walk(path) for f in files)
 
