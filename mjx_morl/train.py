@@ -83,6 +83,10 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
     f.write(config_lib.to_json(cfg))
   metrics_path = os.path.join(workdir, "metrics.jsonl")
   _truncate_metrics(metrics_path, int(state.env_steps))
+  if int(state.iteration) >= sizes.last_train_step:
+    log(f"nothing to train: checkpoint {int(state.iteration)} ({int(state.env_steps)} env steps) is where this run "
+        f"stops; " + ("raise --config.run.stop_at_env_steps, or set it to 0, to train on along the same schedule"
+                      if sizes.last_train_step < sizes.num_train_steps else "raise --config.num_timesteps to train on"))
   return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log)
 
 

@@ -122,6 +122,9 @@ def test_stop_at_env_steps_stops_early_then_resume_runs_the_schedule_to_its_end(
   cfg.run.stop_at_env_steps = sizes.env_steps_per_train_step - 1  # reached by the first train step
   assert int(train.run(cfg, workdir, built=built, log=quiet).iteration) == checkpoint.latest_step(workdir) == 1
   assert len(_lines(workdir)) == 1 < len(_lines(uninterrupted[0]))
+  messages = []
+  train.run(cfg, workdir, built=built, log=messages.append)  # the same command again: it says how to go on
+  assert any("stop_at_env_steps" in m for m in messages if m.startswith("nothing to train"))
   cfg.run.stop_at_env_steps = 0  # the same schedule, so the run goes on as if it had never stopped
   _assert_same_run(jax.device_get(train.run(cfg, workdir, built=built, log=quiet)), uninterrupted[1])
 
