@@ -2,7 +2,8 @@
 (coming to rest after a force is released, which the paper does not measure).
 
     python -m mjx_morl.evaluate --workdir=DIR | --policy=FILE.npz --protocol=NAME [--out=DIR]
-        [--baseline=DIR|FILE.npz] [--trials=N] [--duration_s=S] [--steady_s=S] [--seed=N] [--step_in_place]
+        [--baseline=DIR|FILE.npz] [--trials=N] [--magnitudes=N,N,...] [--duration_s=S] [--steady_s=S] [--seed=N]
+        [--step_in_place]
 
 Every protocol puts all its trials of one policy in one batch of vmapped MJX envs (flat ground, `evaluation=True`:
 no randomization, pushes or resampling) and runs them with one jitted `lax.scan` over a per-step schedule of
@@ -610,6 +611,17 @@ def run_protocol(name: str, policy: Policy, baseline: Policy | None = None, **kw
   return fn(policy, baseline, **{k: v for k, v in kwargs.items() if k in accepted and v is not None})
 
 
+def force_magnitudes(text: str) -> tuple[float, ...]:
+  """`--magnitudes=60,80`: positive force magnitudes in N, comma-separated."""
+  try:
+    values = tuple(float(v) for v in text.split(","))
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"{text!r} is not comma-separated numbers, e.g. 30,40,50") from None
+  if not all(v > 0 for v in values):
+    raise argparse.ArgumentTypeError(f"force magnitudes must be positive, got {text!r}")
+  return values
+
+
 def main(argv=None) -> None:
   parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   source = parser.add_mutually_exclusive_group(required=True)
@@ -619,6 +631,8 @@ def main(argv=None) -> None:
   parser.add_argument("--out", help="output folder (default: eval/<policy name>)")
   parser.add_argument("--baseline", help="baseline workdir or .npz, evaluated beside the policy")
   parser.add_argument("--trials", type=int, help="robustness: trials per force magnitude (default 20)")
+  parser.add_argument("--magnitudes", type=force_magnitudes,
+                      help="robustness: force magnitudes in N, comma-separated (default 30,40,50, the paper's)")
   parser.add_argument("--duration_s", type=float, help="trial length (default: the protocol's)")
   parser.add_argument("--steady_s", type=float, help="steady window at the end of a trial / segment")
   parser.add_argument("--seed", type=int, default=0)
@@ -629,8 +643,8 @@ def main(argv=None) -> None:
   baseline = load_policy(args.baseline, name=None) if args.baseline else None
   if args.step_in_place:
     policy, baseline = stepping_in_place(policy), baseline and stepping_in_place(baseline)
-  report = run_protocol(args.protocol, policy, baseline, trials=args.trials, duration_s=args.duration_s,
-                        steady_s=args.steady_s, seed=args.seed)
+  report = run_protocol(args.protocol, policy, baseline, trials=args.trials, magnitudes=args.magnitudes,
+                        duration_s=args.duration_s, steady_s=args.steady_s, seed=args.seed)
   out = args.out or f"eval/{policy.name}"
   for path in write_report(report, out):
     print(path)

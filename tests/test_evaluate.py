@@ -185,3 +185,19 @@ def test_stepping_in_place_changes_only_the_gait_at_zero_command(policy, smoke_c
 def test_cli_rejects_unknown_protocol(policy):
   with pytest.raises(ValueError, match="Unknown protocol"):
     evaluate.run_protocol("nope", policy)
+
+
+def test_cli_magnitudes_reach_robustness(policy, tmp_path, monkeypatch):
+  monkeypatch.setattr(evaluate, "load_policy", lambda path, name=None: policy)
+  evaluate.main(["--policy=smoke.npz", "--protocol=robustness", "--magnitudes=60", "--trials=2", "--duration_s=0.3",
+                 f"--out={tmp_path}"])
+  summary = json.loads((tmp_path / "robustness.json").read_text())
+  assert summary["settings"]["magnitudes"] == [60.0] and summary["settings"]["trials"] == 2
+  assert {t["force"] for t in summary["table"]} == {60.0}
+
+
+@pytest.mark.parametrize("text, message", [("40,abc", "comma-separated numbers"), ("40,-5", "must be positive")])
+def test_cli_rejects_bad_magnitudes(text, message, capsys):
+  with pytest.raises(SystemExit):
+    evaluate.main(["--policy=smoke.npz", "--protocol=robustness", f"--magnitudes={text}"])
+  assert message in capsys.readouterr().err
