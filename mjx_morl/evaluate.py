@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import ml_collections
 import numpy as np
 from flax import struct
+from scipy import stats
 
 from mjx_morl import evaluation_plots, networks, pareto, preferences
 from mjx_morl.envs.t1 import T1Env
@@ -470,15 +471,36 @@ def _run_robustness(pol, role, named, magnitudes, trials, command, duration_s, p
 
 
 def _robustness_table(rows, magnitudes) -> list[dict]:
-  """Per (setting, magnitude): success rate and mean / std (ddof 0) of the peak RMS torque over successes."""
+  """Per (setting, magnitude): success rate with its Wilson 95 % interval; mean / std (ddof 0) of the peak RMS
+  torque over successes; and, for the policy beside a baseline, the paired trials (trial j is the same push
+  sequence for both) that only one of them survived, with the exact McNemar p-value of that split."""
   table = []
   for m in magnitudes:
-    for (role, setting), trials in evaluation_plots.group_by([r for r in rows if r["force"] == m], ("policy", "setting")).items():
+    groups = evaluation_plots.group_by([r for r in rows if r["force"] == m], ("policy", "setting"))
+    for (role, setting), trials in groups.items():
       ok = np.array([t["peak_rms_torque"] for t in trials if t["success"]])
+      interval = stats.binomtest(len(ok), len(trials)).proportion_ci(method="wilson")
+      # A fixed-preference baseline has one setting, "baseline"; a MORL one is run at each named setting.
+      base = groups.get(("baseline", "baseline"), groups.get(("baseline", f"baseline {setting}")))
       table.append(dict(role=role, setting=setting, force=float(m), trials=len(trials), successes=len(ok),
-                        success_rate=len(ok) / len(trials), peak_torque=float(ok.mean()) if len(ok) else float("nan"),
-                        std=float(ok.std()) if len(ok) else float("nan")))
+                        success_rate=len(ok) / len(trials), success_low=float(interval.low),
+                        success_high=float(interval.high), peak_torque=float(ok.mean()) if len(ok) else float("nan"),
+                        std=float(ok.std()) if len(ok) else float("nan"),
+                        **_paired(trials, base if role == "policy" else None)))
   return table
+
+
+def _paired(trials, baseline_trials) -> dict:
+  """Trials only `trials` survived, only the baseline survived, and the two-sided exact McNemar p (None alone)."""
+  if baseline_trials is None:
+    return dict(only_policy=None, only_baseline=None, paired_p=None)
+  theirs = {t["trial"]: t["success"] for t in baseline_trials}
+  mine = {t["trial"]: t["success"] for t in trials}
+  only_policy = sum(ok and not theirs[j] for j, ok in mine.items())
+  only_baseline = sum(theirs[j] and not ok for j, ok in mine.items())
+  split = only_policy + only_baseline
+  return dict(only_policy=only_policy, only_baseline=only_baseline,
+              paired_p=float(stats.binomtest(only_policy, split).pvalue) if split else 1.0)
 
 
 def _robustness_markdown(table, magnitudes) -> str:
@@ -486,10 +508,17 @@ def _robustness_markdown(table, magnitudes) -> str:
   settings = [s for s in settings if s == "baseline"] + [s for s in settings if s != "baseline"]
   lines = ["| Force | Policy | " + " | ".join(settings) + " |", "|---|---|" + "---|" * len(settings)]
   cell = {(t["setting"], t["force"]): t for t in table}
+  paired = any(t["only_policy"] is not None for t in table)
   for m in magnitudes:
     entries = [cell[(s, float(m))] for s in settings]
     nan = lambda x, fmt: "--" if not np.isfinite(x) else fmt.format(x)
     lines.append(f"| {m:g} N | Success Rate | " + " | ".join(f"{100 * e['success_rate']:.0f}%" for e in entries) + " |")
+    lines.append("|  | 95% interval | " + " | ".join(
+        f"{100 * e['success_low']:.0f}–{100 * e['success_high']:.0f}%" for e in entries) + " |")
+    if paired:
+      lines.append("|  | Only it / only baseline (p) | " + " | ".join(
+          "--" if e["only_policy"] is None else f"{e['only_policy']} / {e['only_baseline']} ({e['paired_p']:.2g})"
+          for e in entries) + " |")
     lines.append("|  | Peak Torque | " + " | ".join(nan(e["peak_torque"], "{:.3f}") for e in entries) + " |")
     lines.append("|  | Std | " + " | ".join(nan(e["std"], "±{:.3f}") for e in entries) + " |")
   return "\n".join(lines) + "\n"

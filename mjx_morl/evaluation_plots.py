@@ -80,7 +80,9 @@ def robustness(table, magnitudes) -> Figure:
   for n, s in enumerate(settings):
     x = np.arange(len(magnitudes)) + n * width
     entries = [cell[(s, float(m))] for m in magnitudes]
-    ax_s.bar(x, [100 * e["success_rate"] for e in entries], width, label=s)
+    rate = np.array([e["success_rate"] for e in entries])
+    interval = np.array([[e["success_low"], e["success_high"]] for e in entries]).T  # Wilson 95 %
+    ax_s.bar(x, 100 * rate, width, yerr=100 * np.abs(interval - rate), label=s)
     ax_t.bar(x, [e["peak_torque"] for e in entries], width, yerr=[e["std"] for e in entries], label=s)
   for ax, label in ((ax_s, "success rate [%]"), (ax_t, "peak RMS joint torque [N m]")):
     ax.set_xticks(np.arange(len(magnitudes)) + 0.4 - width / 2, [f"{m:g} N" for m in magnitudes])

@@ -107,6 +107,31 @@ def test_robustness_table(policy, tmp_path):
   assert "Success Rate" in md and "Peak Torque" in md
 
 
+def test_robustness_intervals_and_paired_counts():
+  """Wilson intervals and the paired split against the baseline, from hand-made trials (no rollout)."""
+  def trials(role, setting, successes):
+    return [dict(policy=role, setting=setting, force=60.0, trial=j, success=ok, peak_rms_torque=10.0 + j)
+            for j, ok in enumerate(successes)]
+  base = [True] * 6 + [False] * 4
+  mine = [False] * 6 + [False, False, True, True]  # loses trials 0-5 that the baseline survives, wins 8-9
+  rows = trials("policy", "MORL-c", mine) + trials("policy", "MORL-m", base) + trials("baseline", "baseline", base)
+  table = {t["setting"]: t for t in evaluate._robustness_table(rows, (60.0,))}  # pylint: disable=protected-access
+  c, m, b = table["MORL-c"], table["MORL-m"], table["baseline"]
+  assert (c["only_policy"], c["only_baseline"]) == (2, 6)
+  # Exact two-sided McNemar: 2 of 8 discordant pairs, 2 * P(X <= 2) for X ~ Bin(8, 1/2) = 2 * 37 / 256.
+  assert c["paired_p"] == pytest.approx(74 / 256)
+  assert (m["only_policy"], m["only_baseline"], m["paired_p"]) == (0, 0, 1.0)
+  assert b["only_policy"] is None and b["paired_p"] is None
+  # Wilson 95 % for 6 of 10: centre (6 + z^2/2) / (10 + z^2), half-width z sqrt(p q n + z^2/4) / (n + z^2).
+  z = 1.959964
+  centre, half = (6 + z * z / 2) / (10 + z * z), z * np.sqrt(0.6 * 0.4 * 10 + z * z / 4) / (10 + z * z)
+  assert (m["success_low"], m["success_high"]) == pytest.approx((centre - half, centre + half), abs=1e-4)
+  assert c["success_low"] < c["success_rate"] == 0.2 < c["success_high"]
+  md = evaluate._robustness_markdown(list(table.values()), (60.0,))  # pylint: disable=protected-access
+  assert "| 60 N | Success Rate | 60% | 20% | 60% |" in md
+  assert "2 / 6 (0.29)" in md and "0 / 0 (1)" in md
+
+
 def test_compliance_smallest_force(policy, tmp_path):
   report = evaluate.compliance(policy, None, forces=(0.0, 30.0), torques=(0.0, 6.0), threshold=-10.0,
                                yaw_threshold=10.0, **SHORT)
