@@ -67,6 +67,9 @@ def get_config() -> ml_collections.ConfigDict:
       base_height_target=0.66,
       feet_distance_ref=0.2,
       swing_period=0.2,
+      # m/s: with a zero command and a force-equivalent velocity |k F| below this, the robot is to stand (feet_swing
+      # pays nothing, a feet_stance scale pays for both feet down) though its gait clock runs. 0: never.
+      stand_below=0.0,
       # Regularization terms summed into r_r (Booster Gym's scales; the PPO reward is ctrl_dt * w . r).
       scales=ml_collections.ConfigDict(dict(
           survival=0.25, base_height=-20.0, orientation=-5.0, torques=-2e-4, torque_tiredness=-1e-2,

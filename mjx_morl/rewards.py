@@ -35,6 +35,11 @@ def force_equivalent_velocity(force: jax.Array, torque_z: jax.Array, k: float, k
   return jnp.concatenate([k * force[:2], (k_tau * torque_z)[None]])
 
 
+def stand_cue(command: jax.Array, v_ext: jax.Array, stand_below: float) -> jax.Array:
+  """1.0 where the robot is to stand: zero command [3] and |v_ext| [3] below `stand_below`; else 0.0."""
+  return (jnp.all(command == 0) & (jnp.linalg.norm(v_ext) < stand_below)).astype(jnp.float32)
+
+
 def scalarize(reward: jax.Array, preference: jax.Array, dt: float) -> jax.Array:
   """dt * w . r over the last axis: [..., K] x [..., K] -> [...]."""
   return dt * jnp.sum(reward * preference, axis=-1)
@@ -142,11 +147,18 @@ def feet_distance(s):
 
 
 def feet_swing(s):
-  """1 per foot in the air during its swing window of the gait phase; reward (0 when standing)."""
+  """1 per foot in the air during its swing window of the gait phase; reward (0 with the clock stopped or while
+  the robot is to stand, see `feet_stance`)."""
   phase, window = s["gait_phase"], s["swing_window"]
   left = (jnp.abs(phase - 0.25) < window / 2) & (s["feet_contact"][0] < 0.5)
   right = (jnp.abs(phase - 0.75) < window / 2) & (s["feet_contact"][1] < 0.5)
-  return (left.astype(jnp.float32) + right.astype(jnp.float32)) * (s["gait_frequency"] > 0)
+  return (left.astype(jnp.float32) + right.astype(jnp.float32)) * (s["gait_frequency"] > 0) * (1.0 - s["stand"])
+
+
+def feet_stance(s):
+  """1 while both feet touch the ground and the robot is to stand (`stand`: zero command, little or no force;
+  the gait clock may run, so the policy must tell standing from stepping by what it senses); reward."""
+  return jnp.all(s["feet_contact"] > 0.5).astype(jnp.float32) * s["stand"]
 
 
 def _wrap(angle: jax.Array) -> jax.Array:
@@ -157,7 +169,7 @@ TERMS: Mapping[str, Callable] = {
     f.__name__: f
     for f in (survival, base_height, orientation, torques, torque_tiredness, power, lin_vel_z, ang_vel_xy,
               dof_vel, dof_acc, root_acc, action_rate, dof_pos_limits, feet_slip, feet_yaw_diff, feet_yaw_mean,
-              feet_roll, feet_distance, feet_swing)
+              feet_roll, feet_distance, feet_swing, feet_stance)
 }
 
 

@@ -39,6 +39,7 @@ class RobotIndices:
     self.trunk = model.body(robot.TRUNK).id
     root = model.body_dofadr[self.trunk]  # the free joint: linear velocity (world), then angular (body frame)
     self.linear_velocity, self.angular_velocity = slice(root, root + 3), slice(root + 3, root + 6)
+    self.foot_spheres = [np.array([model.geom(g).id for g in foot]) for foot in robot.FOOT_SPHERES]
     floor = model.geom(robot.FLOOR).id
     self.floor_group = np.zeros(mujoco.mjNGROUP, np.uint8)
     self.floor_group[model.geom_group[floor]] = 1
@@ -60,6 +61,13 @@ def heading_velocity(data: mujoco.MjData, ids: RobotIndices) -> tuple[np.ndarray
   planar = (to_heading @ data.qvel[ids.linear_velocity])[:2]
   yaw_rate = (rot @ data.qvel[ids.angular_velocity])[2]
   return np.array([planar[0], planar[1], yaw_rate]), to_heading
+
+
+def feet_down(data: mujoco.MjData, ids: RobotIndices) -> np.ndarray:
+  """[2] bool: a sphere of the left / right foot touches something (within 5 mm, the env's test)."""
+  contact = data.contact  # the data.ncon active contacts
+  close = contact.dist < 0.005
+  return np.array([np.any(close & np.isin(contact.geom, spheres).any(axis=-1)) for spheres in ids.foot_spheres])
 
 
 def trunk_height(model, data, ids: RobotIndices) -> float:
@@ -124,8 +132,10 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
     mean_velocity [3] (v_x, v_y, w_z) of the trunk in the heading frame over the second half of the episode
     (steady state); force_velocity [3]: k F and k_tau tau_z in the heading frame over the same window (what
     full compliance would do); tracking_error and compliance_error [3]: |mean_velocity - command| and
-    |mean_velocity - force_velocity|; fell, fall_time (s or None), seconds (simulated), min_height (m),
-    video (path written, or None when no GL backend exists).
+    |mean_velocity - force_velocity|; both_feet_down: the fraction of policy steps of that window with both
+    feet on the ground (1 for a robot standing still, about the double-support share for one stepping);
+    fell, fall_time (s or None), seconds (simulated), min_height (m), video (path written, or None when no GL
+    backend exists).
   """
   if seconds <= 0:
     raise ValueError(f"seconds must be > 0, got {seconds}")
@@ -136,7 +146,7 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
   n_steps = int(round(seconds / policy.control_dt))
   recorder = _recorder(model, ids, video, video_size, video_fps, policy.control_dt)
   policy.reset()
-  velocities, force_velocities, min_height, fall_time = [], [], np.inf, None
+  velocities, force_velocities, both_down, min_height, fall_time = [], [], [], np.inf, None
   try:
     for step in range(n_steps):
       data.xfrc_applied[ids.trunk] = wrench
@@ -146,6 +156,7 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
                                  policy.torque_to_yaw_rate * torque_z])
       velocities.append(velocity)
       force_velocities.append(force_velocity)
+      both_down.append(np.all(feet_down(data, ids)))
       if recorder is not None:
         recorder.maybe_add(step, data, _arrows(data, ids, to_heading, command, force_velocity))
       height = trunk_height(model, data, ids)
@@ -156,18 +167,19 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
   finally:
     if recorder is not None:
       recorder.close()
-  return _summary(velocities, force_velocities, command, fall_time, min_height, policy.control_dt,
+  return _summary(velocities, force_velocities, both_down, command, fall_time, min_height, policy.control_dt,
                   video if recorder is not None else None)
 
 
-def _summary(velocities, force_velocities, command, fall_time, min_height, dt, video) -> dict:
+def _summary(velocities, force_velocities, both_down, command, fall_time, min_height, dt, video) -> dict:
   window = slice(len(velocities) // 2, None)
   mean_velocity = np.mean(velocities[window], axis=0)
   force_velocity = np.mean(force_velocities[window], axis=0)
   return dict(
       mean_velocity=mean_velocity, force_velocity=force_velocity,
       tracking_error=np.abs(mean_velocity - command), compliance_error=np.abs(mean_velocity - force_velocity),
-      fell=fall_time is not None, fall_time=fall_time, seconds=len(velocities) * dt, min_height=min_height,
+      both_feet_down=float(np.mean(both_down[window])), fell=fall_time is not None, fall_time=fall_time,
+      seconds=len(velocities) * dt, min_height=min_height,
       video=video)
 
 
@@ -178,6 +190,7 @@ def report(result: dict, command, force, torque_z) -> str:
       f"mean velocity (v_x, v_y, w_z), heading frame: {f(result['mean_velocity'])}",
       f"tracking error   |v - command|: {f(result['tracking_error'])}",
       f"compliance error |v - k F|:     {f(result['compliance_error'])}  (k F = {f(result['force_velocity'])})",
+      f"both feet on the ground {100 * result['both_feet_down']:.0f} % of the time",
       (f"FELL at {result['fall_time']:.2f} s" if result["fell"] else "did not fall")
       + f" (lowest trunk height {result['min_height']:.3f} m)",
   ]

@@ -103,11 +103,12 @@ def test_shipped_morl_policies_were_trained_by_their_config_files():
   for name, config_file in (("t1_morl_stage1", "t1.py"), ("t1_morl", "t1_finetune.py")):
     trained, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
     assert config_lib.incompatible_keys(trained, config_lib.load(os.path.join(ROOT, "configs", config_file))) == []
-  finetune = config_lib.load(os.path.join(ROOT, "configs", "t1_finetune.py"))
-  assert finetune.run.init_policy == "policies/t1_morl_stage1.npz"  # relative to the root, where train runs
-  finetune.run.init_policy = os.path.join(ROOT, finetune.run.init_policy)
-  arrays = warm_start.load(finetune)  # raises if the export does not fit the config's networks
-  assert {"actor/hidden_0/kernel", "normalizer/actor/mean"} <= set(arrays)
+  for config_file, seed in (("t1_finetune.py", "t1_morl_stage1.npz"), ("t1_stand.py", "t1_morl.npz")):
+    finetune = config_lib.load(os.path.join(ROOT, "configs", config_file))
+    assert finetune.run.init_policy == f"policies/{seed}"  # relative to the root, where train runs
+    finetune.run.init_policy = os.path.join(ROOT, finetune.run.init_policy)
+    arrays = warm_start.load(finetune)  # raises if the export does not fit the config's networks
+    assert {"actor/hidden_0/kernel", "normalizer/actor/mean"} <= set(arrays)
 
 
 def test_resume_compatibility():

@@ -48,12 +48,29 @@ def test_zero_scales_are_dropped():
 
 
 def test_feet_swing_rewards_the_swinging_foot_only_in_its_window():
-  base = dict(swing_window=0.2, gait_frequency=jnp.array(1.5))
+  base = dict(swing_window=0.2, gait_frequency=jnp.array(1.5), stand=jnp.array(0.0))
   left_swing = dict(base, gait_phase=jnp.array(0.25), feet_contact=jnp.array([0.0, 1.0]))
   assert float(rewards.feet_swing(left_swing)) == 1.0
   assert float(rewards.feet_swing(dict(left_swing, feet_contact=jnp.array([1.0, 1.0])))) == 0.0
   assert float(rewards.feet_swing(dict(left_swing, gait_frequency=jnp.array(0.0)))) == 0.0
   assert float(rewards.feet_swing(dict(left_swing, gait_phase=jnp.array(0.5)))) == 0.0
+  assert float(rewards.feet_swing(dict(left_swing, stand=jnp.array(1.0)))) == 0.0
+
+
+def test_stand_cue_needs_zero_command_and_little_force():
+  still, slow = jnp.zeros(3), jnp.array([0.0, 0.0, 0.1])
+  assert float(rewards.stand_cue(still, jnp.array([0.05, 0.0, 0.0]), 0.1)) == 1.0
+  assert float(rewards.stand_cue(still, jnp.array([0.3, 0.0, 0.0]), 0.1)) == 0.0  # a 10 N pull: step
+  assert float(rewards.stand_cue(still, jnp.array([0.0, 0.0, 0.45]), 0.1)) == 0.0  # a 3 N m twist
+  assert float(rewards.stand_cue(slow, jnp.zeros(3), 0.1)) == 0.0  # a command: walk
+  assert float(rewards.stand_cue(still, jnp.zeros(3), 0.0)) == 0.0  # stand_below 0: never
+
+
+def test_feet_stance_pays_both_feet_down_only_when_to_stand():
+  s = dict(feet_contact=jnp.array([1.0, 1.0]), stand=jnp.array(1.0))
+  assert float(rewards.feet_stance(s)) == 1.0
+  assert float(rewards.feet_stance(dict(s, feet_contact=jnp.array([1.0, 0.0])))) == 0.0
+  assert float(rewards.feet_stance(dict(s, stand=jnp.array(0.0)))) == 0.0
 
 
 def test_penalty_curriculum_scales_only_the_penalties():

@@ -3,6 +3,7 @@ import subprocess
 import sys
 
 import jax
+import mujoco
 import numpy as np
 import pytest
 
@@ -11,7 +12,7 @@ from mjx_morl.envs import t1
 from mjx_morl.inference import NumpyPolicy, load_arrays
 
 FIELDS = {"mean_velocity", "force_velocity", "tracking_error", "compliance_error", "fell", "fall_time", "seconds",
-          "min_height", "video"}
+          "min_height", "both_feet_down", "video"}
 
 
 def _export_fresh(c, path):
@@ -67,8 +68,17 @@ def test_pd_law_holds_the_home_pose(holding_policy):
   pulled = sim2sim.run(holding_policy, force=(10.0, 0.0), seconds=1.0)
   assert not still["fell"] and still["seconds"] == pytest.approx(1.0)
   assert still["min_height"] > 0.55
+  assert still["both_feet_down"] == 1.0  # holding the pose, it stands on both feet
   assert pulled["mean_velocity"][0] > still["mean_velocity"][0] + 0.1
   np.testing.assert_allclose(pulled["force_velocity"][:2], [0.3, 0.0], atol=0.01)  # k = 0.03 m/s per N, no yaw
+
+
+def test_feet_down_sees_the_ground_contact_only(exported):
+  model, data, ids = sim2sim.make_world(NumpyPolicy.load(exported), "flat")
+  assert sim2sim.feet_down(data, ids).tolist() == [True, True]  # the home keyframe stands on the floor
+  data.qpos[2] += 0.1
+  mujoco.mj_forward(model, data)
+  assert sim2sim.feet_down(data, ids).tolist() == [False, False]
 
 
 def test_video(holding_policy, tmp_path):

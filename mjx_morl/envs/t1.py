@@ -403,7 +403,8 @@ class T1Env:
         feet_vel=(k["feet_pos"] - previous.last_feet_pos) / self.dt, feet_contact=k["feet_contact"],
         feet_yaw=k["feet_yaw"], base_yaw=k["yaw"], feet_roll=k["feet_roll"],
         feet_lateral_distance=k["feet_lateral_distance"], feet_distance_ref=self.reward_cfg.feet_distance_ref,
-        gait_phase=info.gait_phase, swing_window=self.reward_cfg.swing_period, gait_frequency=info.gait_frequency)
+        gait_phase=info.gait_phase, swing_window=self.reward_cfg.swing_period, gait_frequency=info.gait_frequency,
+        stand=rewards.stand_cue(info.command, v_ext, self.reward_cfg.stand_below))
     start, end = self.reward_cfg.penalty_curriculum
     # Full penalties in evaluation, whatever curriculum level the protocol's reset passes.
     scale = 1.0 if self.evaluation else rewards.penalty_scale(info.curriculum, start, end)
