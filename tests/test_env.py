@@ -186,6 +186,28 @@ def test_zero_command_stands_unless_stand_when_still_is_off(eval_fns, smoke_conf
     assert float(still_standing._sample_command(key)[2]) == 0.0  # pylint: disable=protected-access
 
 
+def test_stand_cue_pays_feet_stance_only_at_zero_command_without_force(eval_fns, smoke_config):
+  """reward.stand_below: zero command and |k F| below it make the robot one to stand, whatever its gait clock."""
+  reset, _, _ = eval_fns
+  state = jax.tree.map(lambda x: x[0], reset(jax.random.split(jax.random.PRNGKey(2), N)))
+  c = copy.deepcopy(smoke_config)
+  c.reward.stand_below = 0.1
+  c.reward.scales.feet_stance = 1.0
+  env = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
+
+  def stance(command, force):
+    s = env.set_conditions(state, command=jnp.asarray(command), force=jnp.asarray(force), torque_z=0.0)
+    k = env._kinematics(s.data, s.info)  # pylint: disable=protected-access
+    _, terms = env._rewards(k, s.info, jnp.zeros(12), env.default_pose, s.info)  # pylint: disable=protected-access
+    assert float(s.info.gait_frequency) > 0  # the clock runs: stand_when_still is off in the smoke config
+    return float(terms["feet_stance"]), float(jnp.min(k["feet_contact"]))
+
+  assert stance([0.0, 0.0, 0.0], [0.0, 0.0]) == (1.0, 1.0)  # the reset pose stands on both feet
+  assert stance([0.0, 0.0, 0.0], [2.0, 0.0]) == (1.0, 1.0)  # 2 N: |k F| = 0.06 m/s, still to stand
+  assert stance([0.0, 0.0, 0.0], [20.0, 0.0])[0] == 0.0  # a pull to follow
+  assert stance([0.5, 0.0, 0.0], [0.0, 0.0])[0] == 0.0  # a command to walk
+
+
 def test_env_keeps_its_own_copy_of_the_config():
   """Editing a ConfigDict after building an env must not change the env (it reads cfg on every sample)."""
   c = _config()
