@@ -1,4 +1,6 @@
-"""MORL, stage 3: the shipped stage-2 policy taught to stand still at zero command while nothing pulls it.
+"""MORL, a stage 3 tried: the shipped stage-2 policy fine-tuned to stand still at zero command while nothing
+pulls it. Its one run (58.8 M env steps) half stands and walks slower, so it is not shipped (docs/RESULTS.md,
+forty-third session).
 
 Stage 2's recipe (`configs/t1_finetune.py`) with the stand cue on: with a zero command and |k F| below
 `reward.stand_below`, feet_swing pays nothing and feet_stance pays for both feet on the ground. The gait clock
