@@ -12,6 +12,7 @@ FLOOR = "floor"  # the scene's ground geom (plane or heightfield)
 FLAT_FLOOR = "flat_floor"  # the plane added beside the heightfield for the terrain curriculum
 FEET = ("left_foot_link", "right_foot_link")
 FOOT_SPHERES = tuple(tuple(f"{side}_foot_{i}" for i in range(1, 5)) for side in ("left", "right"))
+FOOT_CONTACT_DISTANCE = 0.005  # m: a foot sphere this close to a contact (or in it) is on the ground
 HIDDEN_DEPTH = 1.0  # m below the surface where the inactive ground of the curriculum scene waits
 
 

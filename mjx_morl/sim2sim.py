@@ -64,9 +64,9 @@ def heading_velocity(data: mujoco.MjData, ids: RobotIndices) -> tuple[np.ndarray
 
 
 def feet_down(data: mujoco.MjData, ids: RobotIndices) -> np.ndarray:
-  """[2] bool: a sphere of the left / right foot touches something (within 5 mm, the env's test)."""
+  """[2] bool: a sphere of the left / right foot touches something (the env's test)."""
   contact = data.contact  # the data.ncon active contacts
-  close = contact.dist < 0.005
+  close = contact.dist < robot.FOOT_CONTACT_DISTANCE
   return np.array([np.any(close & np.isin(contact.geom, spheres).any(axis=-1)) for spheres in ids.foot_spheres])
 
 

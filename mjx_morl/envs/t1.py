@@ -370,9 +370,9 @@ class T1Env:
     )
 
   def _feet_contact(self, data) -> jax.Array:
-    """[2] 1.0 where any sphere of the foot touches the ground (penetration or within 5 mm)."""
+    """[2] 1.0 where any sphere of the foot touches the ground (robot.FOOT_CONTACT_DISTANCE)."""
     contact = data._impl.contact  # pylint: disable=protected-access
-    close = contact.dist < 0.005
+    close = contact.dist < robot.FOOT_CONTACT_DISTANCE
     geoms = contact.geom
     touching = jax.vmap(lambda spheres: jnp.any(close & jnp.any(jnp.isin(geoms, spheres), axis=-1)))(
         self._foot_spheres)
