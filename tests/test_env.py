@@ -148,6 +148,7 @@ def _config():
     (lambda c: c.env.update(dict(ctrl_dt=0.015)), "ctrl_dt"),
     (lambda c: c.perturb.update(dict(force_warmup=1.5)), "force_warmup"),
     (lambda c: c.reward.update(dict(penalty_curriculum=(2.0, 0.25))), "penalty_curriculum"),
+    (lambda c: c.reward.update(dict(stand_below=-0.1)), "stand_below"),
     (lambda c: c.env.update(dict(solver_iterations=0)), "solver_iterations"),
     (lambda c: c.reward.scales.update(dict(survival=0.0)) or c.reward.update(dict(
         scales=dict(c.reward.scales, feet_flap=1.0))), "feet_flap"),

@@ -464,6 +464,8 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
   if not 0 <= start <= 1 or not 0 <= end <= 1:
     raise ValueError(f"reward.penalty_curriculum (start scale, end level) must both be in [0, 1], got "
                      f"{tuple(reward_cfg.penalty_curriculum)}")
+  if reward_cfg.stand_below < 0:
+    raise ValueError(f"reward.stand_below must be >= 0 m/s (0: no stand cue), got {reward_cfg.stand_below}")
   if not 0 < reward_cfg.velocity_filter <= 1:
     raise ValueError(f"reward.velocity_filter must be in (0, 1], got {reward_cfg.velocity_filter}")
   ratio = env_cfg.ctrl_dt / env_cfg.sim_dt
