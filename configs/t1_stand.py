@@ -1,6 +1,8 @@
-"""MORL, a stage 3 tried: the shipped stage-2 policy fine-tuned to stand still at zero command while nothing
-pulls it. Its one run (58.8 M env steps) half stands and walks slower, so it is not shipped (docs/RESULTS.md,
-forty-third session).
+"""MORL, stage 3: the shipped stage-2 policy fine-tuned to stand still at zero command while nothing pulls it.
+
+`policies/t1_morl_stand.npz` is this run (docs/RESULTS.md, forty-fourth session). It stands on both feet in every
+`evaluate --protocol=standing` trial, but tracks worse than its seed (MJX: +0.49 m/s against 20 N at w_c = 2, the
+seed +0.73) and complies from 14 N, so `policies/t1_morl.npz` stays the main policy.
 
 Stage 2's recipe (`configs/t1_finetune.py`) with the stand cue on: with a zero command and |k F| below
 `reward.stand_below`, feet_swing pays nothing and feet_stance pays for both feet on the ground. The gait clock
@@ -15,12 +17,14 @@ from configs import t1_finetune
 
 def get_config() -> ml_collections.ConfigDict:
   c = t1_finetune.get_config()
-  c.num_timesteps = 60_000_000
+  c.num_timesteps = 120_000_000
+  c.run.stop_at_env_steps = 113_049_600  # where the shipped run's time limit ended it (train step 575)
   # About the noise the seed ended with (stage 2: 0.19). At the default 0.5 the first ~40 M env steps go to
   # shrinking it again, and the seed's gait degrades meanwhile (docs/RESULTS.md, forty-third session).
   c.network.init_noise_std = 0.2
   c.run.init_policy = "policies/t1_morl.npz"
   c.env.still_probability = 0.3
   c.reward.stand_below = 0.1  # m/s: forces under 3.3 N (k = 0.03 m/s per N)
-  c.reward.scales.feet_stance = 1.0  # about feet_swing's best rate (3 x 0.4 of the time)
+  # 1.0 (about feet_swing's best rate, 3 x 0.4 of the time) only half stood after 59 M env steps; 3.0 stands.
+  c.reward.scales.feet_stance = 3.0
   return c

@@ -1,5 +1,6 @@
 """The paper's experiments (Sec. IV) as batched evaluation protocols, with their Pareto metrics, plus `release`
-(coming to rest after a force is released, which the paper does not measure).
+(coming to rest after a force is released) and `standing` (standing still at zero command), which the paper does
+not measure.
 
     python -m mjx_morl.evaluate --workdir=DIR | --policy=FILE.npz --protocol=NAME [--out=DIR]
         [--baseline=DIR|FILE.npz] [--trials=N] [--magnitudes=N,N,...] [--duration_s=S] [--steady_s=S] [--seed=N]
@@ -41,7 +42,7 @@ from scipy import stats
 from mjx_morl import evaluation_plots, networks, pareto, preferences
 from mjx_morl.envs.t1 import T1Env
 
-PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance", "release")
+PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance", "release", "standing")
 BATCH_MULTIPLE = 8
 EUM_WEIGHTS = 11  # evenly spaced 2-D weights for the expected utility
 TRADEOFF_WEIGHTS = tuple(np.round(np.arange(0.0, 2.01, 0.1), 1))  # w_c; w_f = 2 - w_c
@@ -77,6 +78,7 @@ class Trace:
   velocity: jax.Array  # [T, B, 3] (v_x, v_y, w_z) heading frame, after the step
   torque: jax.Array  # [T, B, 12] N m, motor torque of each step (mean over its substeps)
   fall: jax.Array  # [T, B] 1.0 where the robot is down (or the physics diverged) after the step
+  feet_down: jax.Array  # [T, B] 1.0 where both feet touch the ground after the step
 
 
 # ------------------------------------------------------------------------------------------- loading
@@ -166,7 +168,8 @@ class Evaluator:
       action = networks.deterministic_action(self.nets, params, state.obs)
       state = jax.vmap(env.step)(state, action)
       fall = jnp.maximum(state.metrics["env/fall"], state.metrics["env/nan"])
-      return state, Trace(velocity=state.velocity, torque=state.torque, fall=fall)
+      feet_down = jnp.min(jax.vmap(env.feet_contact)(state.data), axis=-1)
+      return state, Trace(velocity=state.velocity, torque=state.torque, fall=fall, feet_down=feet_down)
 
     _, trace = jax.lax.scan(step, state, schedule)
     return trace
@@ -630,6 +633,59 @@ def _release_counts(rows) -> dict:
               max_settle_s=max(settled) if settled else None)
 
 
+# --------------------------------------------------------------------------------------- standing
+def standing(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.0, 2.0), w_r=1.0, trials=4,
+             duration_s=6.0, steady_s=3.0, min_feet_down=0.95, seed=0) -> Report:
+  """Standing still: zero command and no force, `trials` episodes (reset noise differs) per preference.
+
+  Over the last `steady_s` per trial: the share of steps with both feet on the ground, the drift (norm of the mean
+  planar velocity) and the mean yaw rate. A trial stands when both feet are down at least `min_feet_down` of that
+  time and the robot did not fall; stepping in place, however little it drifts, does not.
+  """
+  sweep = [(w, 2.0 - w, w_r) for w in weights]
+  rows = []
+  for role, pol in _policies(policy, baseline).items():
+    ev = evaluator(pol.config)
+    prefs = np.repeat(ev.preferences(sweep), trials, axis=0)
+    steps, steady = _steps(duration_s, ev.env.dt), _steps(steady_s, ev.env.dt)
+    batch = len(prefs)
+    trace = ev.rollout(pol.params, constant_schedule(prefs, np.zeros((batch, 3)), np.zeros((batch, 2)),
+                                                     np.zeros(batch), steps), seed)
+    window = slice(steps - steady, steps)
+    feet_down = trace.feet_down[window].mean(axis=0)
+    mean = trace.velocity[window].mean(axis=0)
+    fell = trace.fall.max(axis=0) > 0
+    rows += [dict(policy=role, w_c=float(p[0]), w_f=float(p[1]), w_r=float(p[2]), trial=i % trials,
+                  feet_down=float(feet_down[i]), drift=float(np.linalg.norm(mean[i, :2])),
+                  yaw_rate=float(abs(mean[i, 2])), stands=bool(feet_down[i] >= min_feet_down and not fell[i]),
+                  fell=bool(fell[i])) for i, p in enumerate(prefs)]
+  roles = _policies(policy, baseline)
+  summary = dict(
+      protocol="standing", settings=dict(weights=list(weights), w_r=w_r, trials=trials, duration_s=duration_s,
+                                         steady_s=steady_s, min_feet_down=min_feet_down, seed=seed),
+      names={role: p.name for role, p in roles.items()},
+      standing={role: _standing_counts([r for r in rows if r["policy"] == role]) for role in roles})
+  return Report("standing", {"standing": rows}, summary, {}, {"standing_table": _standing_markdown(rows, summary)})
+
+
+def _standing_counts(rows) -> dict:
+  return dict(trials=len(rows), stands=sum(r["stands"] for r in rows), fell=sum(r["fell"] for r in rows),
+              feet_down=float(np.mean([r["feet_down"] for r in rows])),
+              max_drift=float(max(r["drift"] for r in rows)))
+
+
+def _standing_markdown(rows, summary) -> str:
+  lines = ["| policy | w_c | trials standing | both feet down | drift m/s (max) | yaw rate rad/s (max) |",
+           "|---|---|---|---|---|---|"]
+  for role, name in summary["names"].items():
+    for w_c in dict.fromkeys(r["w_c"] for r in rows if r["policy"] == role):
+      group = [r for r in rows if r["policy"] == role and r["w_c"] == w_c]
+      lines.append(f"| {name} | {w_c:g} | {sum(r['stands'] for r in group)} / {len(group)} "
+                   f"| {100 * np.mean([r['feet_down'] for r in group]):.0f} % "
+                   f"| {max(r['drift'] for r in group):.3f} | {max(r['yaw_rate'] for r in group):.3f} |")
+  return "\n".join(lines) + "\n"
+
+
 # -------------------------------------------------------------------------------------------- CLI
 def run_protocol(name: str, policy: Policy, baseline: Policy | None = None, **kwargs) -> Report:
   """Runs protocol `name` with the keyword arguments it accepts (the others are ignored)."""
@@ -659,7 +715,8 @@ def main(argv=None) -> None:
   parser.add_argument("--protocol", required=True, choices=PROTOCOLS)
   parser.add_argument("--out", help="output folder (default: eval/<policy name>)")
   parser.add_argument("--baseline", help="baseline workdir or .npz, evaluated beside the policy")
-  parser.add_argument("--trials", type=int, help="robustness: trials per force magnitude (default 20)")
+  parser.add_argument("--trials", type=int,
+                      help="robustness: trials per force magnitude (default 20); standing: per preference (default 4)")
   parser.add_argument("--magnitudes", type=force_magnitudes,
                       help="robustness: force magnitudes in N, comma-separated (default 30,40,50, the paper's)")
   parser.add_argument("--duration_s", type=float, help="trial length (default: the protocol's)")

@@ -6,6 +6,8 @@ rollout (the batch is padded to evaluate.BATCH_MULTIPLE).
 import csv
 import json
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -176,6 +178,25 @@ def test_release_protocol(policy, tmp_path):
     assert r["settle_s"] == "nan" and r["at_rest"] == "False"
   summary = json.loads((tmp_path / "release.json").read_text())
   assert summary["at_rest"]["policy"]["trials"] == 4 and summary["at_rest"]["policy"]["at_rest"] == 0
+
+
+def test_standing_protocol(policy, tmp_path):
+  """Zero actions hold the home pose under PD control: every trial stands; the random smoke policy kicks."""
+  still = policy._replace(params=policy.params.replace(actor=jax.tree.map(jnp.zeros_like, policy.params.actor)),
+                          name="still")
+  report = evaluate.standing(still, policy, weights=(0.0, 2.0), trials=2, duration_s=0.3, steady_s=0.2)
+  paths = evaluate.write_report(report, tmp_path)
+  assert sorted(p.name for p in paths) == ["standing.csv", "standing.json", "standing_table.md"]
+  rows = _read(tmp_path / "standing.csv")
+  assert len(rows) == 2 * 2 * 2  # roles x weights x trials
+  for r in rows:
+    assert r["stands"] == str(float(r["feet_down"]) >= 0.95 and r["fell"] == "False")
+  held = [r for r in rows if r["policy"] == "policy"]
+  assert all(float(r["feet_down"]) == 1.0 for r in held), held
+  assert not any(r["stands"] == "True" for r in rows if r["policy"] == "baseline")
+  summary = json.loads((tmp_path / "standing.json").read_text())
+  assert summary["standing"]["policy"]["stands"] == summary["standing"]["policy"]["trials"] == 4
+  assert "| still | 2 | 2 / 2 | 100 % |" in (tmp_path / "standing_table.md").read_text()
 
 
 def test_fixed_preference_policies_are_fed_their_own(smoke_config):

@@ -365,11 +365,11 @@ class T1Env:
         feet_yaw=jnp.arctan2(feet_rot[:, 1, 0], feet_rot[:, 0, 0]),
         feet_roll=jnp.arctan2(feet_rot[:, 2, 1], feet_rot[:, 2, 2]),
         feet_lateral_distance=feet_rel[1],
-        feet_contact=self._feet_contact(data),
+        feet_contact=self.feet_contact(data),
         height=data.qpos[2] - self._terrain_height(data.qpos[0:2], info.rough),
     )
 
-  def _feet_contact(self, data) -> jax.Array:
+  def feet_contact(self, data) -> jax.Array:
     """[2] 1.0 where any sphere of the foot touches the ground (robot.FOOT_CONTACT_DISTANCE)."""
     contact = data._impl.contact  # pylint: disable=protected-access
     close = contact.dist < robot.FOOT_CONTACT_DISTANCE
