@@ -643,15 +643,16 @@ def standing(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.
   time and the robot did not fall; stepping in place, however little it drifts, does not.
   """
   sweep = [(w, 2.0 - w, w_r) for w in weights]
+  roles = _policies(policy, baseline)
   rows = []
-  for role, pol in _policies(policy, baseline).items():
+  for role, pol in roles.items():
     ev = evaluator(pol.config)
     prefs = np.repeat(ev.preferences(sweep), trials, axis=0)
-    steps, steady = _steps(duration_s, ev.env.dt), _steps(steady_s, ev.env.dt)
+    steps = _steps(duration_s, ev.env.dt)
     batch = len(prefs)
     trace = ev.rollout(pol.params, constant_schedule(prefs, np.zeros((batch, 3)), np.zeros((batch, 2)),
                                                      np.zeros(batch), steps), seed)
-    window = slice(steps - steady, steps)
+    window = slice(steps - min(_steps(steady_s, ev.env.dt), steps), steps)
     feet_down = trace.feet_down[window].mean(axis=0)
     mean = trace.velocity[window].mean(axis=0)
     fell = trace.fall.max(axis=0) > 0
@@ -659,7 +660,6 @@ def standing(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.
                   feet_down=float(feet_down[i]), drift=float(np.linalg.norm(mean[i, :2])),
                   yaw_rate=float(abs(mean[i, 2])), stands=bool(feet_down[i] >= min_feet_down and not fell[i]),
                   fell=bool(fell[i])) for i, p in enumerate(prefs)]
-  roles = _policies(policy, baseline)
   summary = dict(
       protocol="standing", settings=dict(weights=list(weights), w_r=w_r, trials=trials, duration_s=duration_s,
                                          steady_s=steady_s, min_feet_down=min_feet_down, seed=seed),
@@ -707,6 +707,17 @@ def force_magnitudes(text: str) -> tuple[float, ...]:
   return values
 
 
+def positive_int(text: str) -> int:
+  """`--trials=20`: a whole number >= 1."""
+  try:
+    value = int(text)
+  except ValueError:
+    raise argparse.ArgumentTypeError(f"{text!r} is not a whole number, e.g. 20") from None
+  if value < 1:
+    raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+  return value
+
+
 def main(argv=None) -> None:
   parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
   source = parser.add_mutually_exclusive_group(required=True)
@@ -715,7 +726,7 @@ def main(argv=None) -> None:
   parser.add_argument("--protocol", required=True, choices=PROTOCOLS)
   parser.add_argument("--out", help="output folder (default: eval/<policy name>)")
   parser.add_argument("--baseline", help="baseline workdir or .npz, evaluated beside the policy")
-  parser.add_argument("--trials", type=int,
+  parser.add_argument("--trials", type=positive_int,
                       help="robustness: trials per force magnitude (default 20); standing: per preference (default 4)")
   parser.add_argument("--magnitudes", type=force_magnitudes,
                       help="robustness: force magnitudes in N, comma-separated (default 30,40,50, the paper's)")

@@ -247,3 +247,10 @@ def test_cli_rejects_bad_magnitudes(text, message, capsys):
   with pytest.raises(SystemExit):
     evaluate.main(["--policy=smoke.npz", "--protocol=robustness", f"--magnitudes={text}"])
   assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text, message", [("0", "at least 1"), ("two", "not a whole number")])
+def test_cli_rejects_bad_trials(text, message, capsys):
+  with pytest.raises(SystemExit):
+    evaluate.main(["--policy=smoke.npz", "--protocol=standing", f"--trials={text}"])
+  assert message in capsys.readouterr().err
