@@ -2,7 +2,8 @@
 
 `policies/t1_morl_stand.npz` is this run (docs/RESULTS.md, forty-fourth session). It stands on both feet in every
 `evaluate --protocol=standing` trial, but tracks worse than its seed (MJX: +0.49 m/s against 20 N at w_c = 2, the
-seed +0.73) and complies from 14 N, so `policies/t1_morl.npz` stays the main policy.
+seed +0.73), complies from 14 N and survives 60 N pushes less often, so `policies/t1_morl.npz` stays the main
+policy.
 
 Stage 2's recipe (`configs/t1_finetune.py`) with the stand cue on: with a zero command and |k F| below
 `reward.stand_below`, feet_swing pays nothing and feet_stance pays for both feet on the ground. The gait clock
