@@ -190,6 +190,11 @@ def _steps(seconds: float, dt: float) -> int:
   return max(1, int(round(seconds / dt)))
 
 
+def _steady_window(steps: int, steady_s: float, dt: float) -> slice:
+  """The last `steady_s` of a trial of `steps` steps (all of it when shorter)."""
+  return slice(steps - min(_steps(steady_s, dt), steps), steps)
+
+
 # ---------------------------------------------------------------------------------- trial statistics
 def _velocity_stats(trace: Trace, window: slice, command, target_f, components) -> dict:
   """Per trial [B]: steady means of the components, MSE to the command and to k F, falls.
@@ -318,7 +323,7 @@ def _run_constant(pol: Policy, role, setups, sweep, duration_s, steady_s, seed, 
   target_f = np.concatenate([k * force, k_tau * torque[:, None]], axis=1)
   steps = _steps(duration_s, ev.env.dt)
   trace = ev.rollout(pol.params, constant_schedule([p for p, _ in trials], command, force, torque, steps), seed)
-  window = slice(steps - min(_steps(steady_s, ev.env.dt), steps), steps)
+  window = _steady_window(steps, steady_s, ev.env.dt)
   rows, stats_of = [], {}
   for i, (p, s) in enumerate(trials):
     components = [0, 1] if s[4] == "planar" else [s[4]]
@@ -652,7 +657,7 @@ def standing(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.
     batch = len(prefs)
     trace = ev.rollout(pol.params, constant_schedule(prefs, np.zeros((batch, 3)), np.zeros((batch, 2)),
                                                      np.zeros(batch), steps), seed)
-    window = slice(steps - min(_steps(steady_s, ev.env.dt), steps), steps)
+    window = _steady_window(steps, steady_s, ev.env.dt)
     feet_down = trace.feet_down[window].mean(axis=0)
     mean = trace.velocity[window].mean(axis=0)
     fell = trace.fall.max(axis=0) > 0
