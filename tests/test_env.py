@@ -150,6 +150,8 @@ def _config():
     (lambda c: c.reward.update(dict(penalty_curriculum=(2.0, 0.25))), "penalty_curriculum"),
     (lambda c: c.reward.update(dict(stand_below=-0.1)), "stand_below"),
     (lambda c: c.env.update(dict(solver_iterations=0)), "solver_iterations"),
+    # 9 substeps of delay fit 10 substeps of 2 ms, not the 5 of a 4 ms physics step
+    (lambda c: c.env.update(dict(sim_dt=0.004)), r"action_delay_substeps.*\(0, 4\)"),
     (lambda c: c.reward.scales.update(dict(survival=0.0)) or c.reward.update(dict(
         scales=dict(c.reward.scales, feet_flap=1.0))), "feet_flap"),
 ])
@@ -159,6 +161,13 @@ def test_bad_config_values_raise_clear_errors(edit, message):
   edit(c)
   with pytest.raises(ValueError, match=message):
     t1.T1Env(c.env, c.reward, c.perturb)
+
+
+def test_coarser_physics_step_builds_with_a_delay_that_fits():
+  c = _config()
+  c.env.sim_dt = 0.004
+  c.perturb.action_delay_substeps = (0, 4)
+  assert t1.T1Env(c.env, c.reward, c.perturb).n_substeps == 5
 
 
 def test_zero_command_stands_unless_stand_when_still_is_off(eval_fns, smoke_config):

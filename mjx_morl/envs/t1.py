@@ -471,6 +471,14 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
   ratio = env_cfg.ctrl_dt / env_cfg.sim_dt
   if env_cfg.sim_dt <= 0 or abs(ratio - round(ratio)) > 1e-6:
     raise ValueError(f"env.ctrl_dt ({env_cfg.ctrl_dt}) must be a positive multiple of env.sim_dt ({env_cfg.sim_dt})")
+  n_substeps = int(round(ratio))
+  low, high = perturb_cfg.action_delay_substeps
+  if not 0 <= low <= high < n_substeps:
+    # The delay counts physics substeps, so a new sim_dt changes its meaning: say what range fits.
+    raise ValueError(f"perturb.action_delay_substeps {tuple(perturb_cfg.action_delay_substeps)} must satisfy "
+                     f"0 <= low <= high < {n_substeps} (the substeps of one policy step at env.sim_dt = "
+                     f"{env_cfg.sim_dt} s); e.g. (0, {n_substeps - 1}) for 0 - "
+                     f"{(n_substeps - 1) * env_cfg.sim_dt * 1e3:.0f} ms")
   if env_cfg.solver_iterations < 1 or env_cfg.ls_iterations < 1:
     raise ValueError(f"env.solver_iterations and env.ls_iterations must be >= 1, got "
                      f"{env_cfg.solver_iterations} and {env_cfg.ls_iterations}")
