@@ -8,7 +8,9 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
+from concurrent import futures
 from typing import Callable, NamedTuple
 
 import jax
@@ -67,6 +69,7 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
       log(f"run.init_policy is not used: resuming checkpoint {resume_step} of {workdir}")
   init_arrays = warm_start.load(cfg) if cfg.run.init_policy and saved_cfg is None else None
   built = setup(cfg) if built is None else built
+  compiled = _compile_ahead(built)
   if saved_cfg is None:
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
     if init_arrays is not None:
@@ -87,7 +90,29 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
     log(f"nothing to train: checkpoint {int(state.iteration)} ({int(state.env_steps)} env steps) is where this run "
         f"stops; " + ("raise --config.run.stop_at_env_steps, or set it to 0, to train on along the same schedule"
                       if sizes.last_train_step < sizes.num_train_steps else "raise --config.num_timesteps to train on"))
-  return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log)
+  return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled)
+
+
+def _compile_ahead(built: Setup) -> futures.Future | None:
+  """The train call compiled on a thread, so that the state's init, a warm start's rollout or a restore run
+  meanwhile: XLA releases the GIL while it compiles. None for a call that is not jitted (tests wrap it).
+
+  A daemon thread, so that an error raised meanwhile exits at once instead of waiting for the compile.
+  """
+  if not hasattr(built.call, "lower"):
+    return None
+  # Lowered for the placed state the call will get: jit's cache misses an abstract state without shardings.
+  state = jax.tree.map(lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type),
+                       built.template, built.sharding)
+  compiled = futures.Future()
+
+  def compile_call():
+    try:
+      compiled.set_result(built.call.lower(state).compile())
+    except BaseException as e:  # re-raised by compiled.result() in the main thread
+      compiled.set_exception(e)
+  threading.Thread(target=compile_call, daemon=True).start()
+  return compiled
 
 
 def _fresh_env_state(cfg, built: Setup, env_steps: int, resume_step: int):
@@ -98,7 +123,7 @@ def _fresh_env_state(cfg, built: Setup, env_steps: int, resume_step: int):
   return reset(keys, level)
 
 
-def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log):
+def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled):
   saved = int(state.iteration) if checkpoint.latest_step(workdir) is not None else None
   total = sizes.last_train_step * sizes.env_steps_per_train_step
   writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
@@ -109,6 +134,8 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log):
   calls = 0
   try:
     while int(state.iteration) < sizes.last_train_step and (max_calls is None or calls < max_calls):
+      if calls == 0 and compiled is not None:
+        compiled.result()  # raises what compiling it raised; the call below then finds it in jit's cache
       start = time.perf_counter()
       state, metrics = built.call(state)
       metrics = {k: float(np.mean(v)) for k, v in jax.device_get(metrics).items()}

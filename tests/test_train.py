@@ -48,8 +48,16 @@ def _nan_params(state):
 @pytest.fixture(scope="module")
 def uninterrupted(smoke_config, built, tmp_path_factory):
   workdir = str(tmp_path_factory.mktemp("uninterrupted"))
-  state = jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet))
-  return workdir, state
+  compiled = []  # names of the functions XLA compiled during the run
+  def listener(event, duration, fun_name=None, **_):
+    if "backend_compile" in event:
+      compiled.append(fun_name)
+  jax.monitoring.register_event_duration_secs_listener(listener)
+  try:
+    state = jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet))
+  finally:
+    jax.monitoring.unregister_event_duration_listener(listener)
+  return workdir, state, compiled
 
 
 def _lines(workdir):
@@ -63,7 +71,8 @@ def _assert_same_run(a, b):
 
 
 def test_outputs_of_a_run(smoke_config, uninterrupted):
-  workdir, state = uninterrupted
+  workdir, state, compiled = uninterrupted
+  assert compiled.count("jit(many)") == 1  # compiled ahead, on a thread; the first call found it
   sizes = config_lib.derived_sizes(smoke_config, jax.device_count())
   lines = _lines(workdir)
   assert [l["env_steps"] for l in lines] == [(i + 1) * sizes.env_steps_per_train_step
@@ -260,3 +269,37 @@ def test_init_policy_that_does_not_fit_is_refused_before_compiling(smoke_config,
   with pytest.raises(FileNotFoundError, match="No exported policy"):
     train.run(cfg, str(tmp_path / "missing"), log=quiet)
   assert not os.path.exists(tmp_path / "bad") and not os.path.exists(tmp_path / "missing")
+
+
+def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
+  """run() compiles the train call on a thread while it inits / seeds / restores the state; that only saves time
+  if jit's own call then finds the executable instead of compiling again (a JAX behaviour, so it is checked)."""
+  sharding = jax.sharding.NamedSharding(ppo.make_mesh(), jax.sharding.PartitionSpec())
+  make_call = lambda: ppo.jit_steps(lambda s: (jnp.cos(s) * 2.0, {"sum": s.sum()}), sharding, 3)
+  template = jax.ShapeDtypeStruct((16,), jnp.float32)
+  built = train.Setup(None, None, None, make_call(), sharding, template)
+  assert train._compile_ahead(built._replace(call=lambda s: built.call(s))) is None  # wrapped: nothing ahead
+  train._compile_ahead(built).result()
+
+  def compiles_of(call):
+    events, state = [], jax.block_until_ready(jax.device_put(jnp.ones(16, jnp.float32), sharding))
+    listener = lambda event, duration, **kwargs: events.append(event) if "backend_compile" in event else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+      out = jax.block_until_ready(call(state))
+    finally:
+      jax.monitoring.unregister_event_duration_listener(listener)
+    return len(events), out
+  assert compiles_of(make_call())[0] == 1  # a call not compiled ahead compiles at its first use
+  count, (state, metrics) = compiles_of(built.call)
+  assert count == 0
+  expected = np.ones(16, np.float32)
+  for _ in range(3):
+    expected = np.cos(expected) * 2.0
+  np.testing.assert_allclose(np.asarray(state), expected, rtol=1e-6)
+  assert metrics["sum"].shape == (3,)
+
+  def failing(s):
+    raise ValueError("does not lower")
+  with pytest.raises(ValueError, match="does not lower"):
+    train._compile_ahead(built._replace(call=ppo.jit_steps(failing, sharding, 1))).result()
