@@ -69,8 +69,9 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
       log(f"run.init_policy is not used: resuming checkpoint {resume_step} of {workdir}")
   init_arrays = warm_start.load(cfg) if cfg.run.init_policy and saved_cfg is None else None
   built = setup(cfg) if built is None else built
-  compiled = _compile_ahead(built)
+  compiled = None  # a resumed run compiles at its first call, so that a bad checkpoint's error exits at once
   if saved_cfg is None:
+    compiled = _compile_ahead(built)
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
     if init_arrays is not None:
       state = warm_start.seed(cfg, built.env, built.nets, built.sharding, state, init_arrays)
@@ -94,10 +95,11 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
 
 
 def _compile_ahead(built: Setup) -> futures.Future | None:
-  """The train call compiled on a thread, so that the state's init, a warm start's rollout or a restore run
-  meanwhile: XLA releases the GIL while it compiles. None for a call that is not jitted (tests wrap it).
+  """The train call compiled on a thread, so that the state's init and a warm start's rollout run meanwhile: XLA
+  releases the GIL while it compiles. None for a call that is not jitted (tests wrap it).
 
-  A daemon thread, so that an error raised meanwhile exits at once instead of waiting for the compile.
+  Not a daemon thread: Python aborts one that is still inside XLA when it exits, so an exit meanwhile (Ctrl-C,
+  an error) waits for the compile instead.
   """
   if not hasattr(built.call, "lower"):
     return None
@@ -111,7 +113,7 @@ def _compile_ahead(built: Setup) -> futures.Future | None:
       compiled.set_result(built.call.lower(state).compile())
     except BaseException as e:  # re-raised by compiled.result() in the main thread
       compiled.set_exception(e)
-  threading.Thread(target=compile_call, daemon=True).start()
+  threading.Thread(target=compile_call).start()
   return compiled
 
 
