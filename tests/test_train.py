@@ -303,3 +303,25 @@ def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
     raise ValueError("does not lower")
   with pytest.raises(ValueError, match="does not lower"):
     train._compile_ahead(built._replace(call=ppo.jit_steps(failing, sharding, 1))).result()
+
+
+def test_an_exit_while_the_train_call_compiles_ahead_is_clean():
+  """Python aborts a daemon thread still inside XLA at exit ("terminate called ..."): an error or Ctrl-C while a
+  new run builds its state must exit with its own status instead."""
+  script = (
+      "import sys, time, jax, jax.numpy as jnp\n"
+      "from mjx_morl import ppo, train\n"
+      "def slow(s):\n"
+      "  for i in range(600):\n"  # some 10 s of XLA compile on a 2-core CPU
+      "    s = jnp.sin(s @ s.T + i)\n"
+      "  return s, {}\n"
+      "sharding = jax.sharding.NamedSharding(ppo.make_mesh(), jax.sharding.PartitionSpec())\n"
+      "call = ppo.jit_steps(slow, sharding, 1)\n"
+      "compiled = train._compile_ahead(train.Setup(None, None, None, call, sharding,\n"
+      "                                            jax.ShapeDtypeStruct((64, 64), jnp.float32)))\n"
+      "time.sleep(1.5)\n"  # past tracing (which holds Python's lock), into XLA's compile
+      "sys.exit(f'FATAL: early error (compile done: {compiled.done()})')\n")
+  result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+  assert result.returncode == 1, result.stderr[-2000:]
+  assert "FATAL: early error (compile done: False)" in result.stderr
+  assert "terminate called" not in result.stderr
