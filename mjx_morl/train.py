@@ -8,7 +8,6 @@ import json
 import os
 import signal
 import sys
-import threading
 import time
 from concurrent import futures
 from typing import Callable, NamedTuple
@@ -98,22 +97,17 @@ def _compile_ahead(built: Setup) -> futures.Future | None:
   """The train call compiled on a thread, so that the state's init and a warm start's rollout run meanwhile: XLA
   releases the GIL while it compiles. None for a call that is not jitted (tests wrap it).
 
-  Not a daemon thread: Python aborts one that is still inside XLA when it exits, so an exit meanwhile (Ctrl-C,
-  an error) waits for the compile instead.
+  An executor's thread, not a daemon one: Python aborts a daemon still inside XLA when it exits, while an
+  executor's threads are joined first, so an exit meanwhile (Ctrl-C, an error) waits for the compile instead.
   """
   if not hasattr(built.call, "lower"):
     return None
   # Lowered for the placed state the call will get: jit's cache misses an abstract state without shardings.
   state = jax.tree.map(lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type),
                        built.template, built.sharding)
-  compiled = futures.Future()
-
-  def compile_call():
-    try:
-      compiled.set_result(built.call.lower(state).compile())
-    except BaseException as e:  # re-raised by compiled.result() in the main thread
-      compiled.set_exception(e)
-  threading.Thread(target=compile_call).start()
+  pool = futures.ThreadPoolExecutor(max_workers=1)
+  compiled = pool.submit(lambda: built.call.lower(state).compile())
+  pool.shutdown(wait=False)  # the thread ends with the compile; an error in it is raised by compiled.result()
   return compiled
 
 

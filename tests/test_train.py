@@ -1,4 +1,5 @@
 """The host loop: resume equals an uninterrupted run, Ctrl-C, NaN, incompatible and corrupted checkpoints, CLI."""
+import contextlib
 import json
 import os
 import shutil
@@ -45,18 +46,26 @@ def _nan_params(state):
       lambda x: x * jnp.nan if jnp.issubdtype(x.dtype, jnp.floating) else x, state.params))
 
 
+@contextlib.contextmanager
+def _xla_compiles():
+  """Yields a list that collects the names of the functions XLA compiles inside the block."""
+  names = []
+
+  def listener(event, duration, fun_name=None, **_):
+    if "backend_compile" in event:
+      names.append(fun_name)
+  jax.monitoring.register_event_duration_secs_listener(listener)
+  try:
+    yield names
+  finally:
+    jax.monitoring.unregister_event_duration_listener(listener)
+
+
 @pytest.fixture(scope="module")
 def uninterrupted(smoke_config, built, tmp_path_factory):
   workdir = str(tmp_path_factory.mktemp("uninterrupted"))
-  compiled = []  # names of the functions XLA compiled during the run
-  def listener(event, duration, fun_name=None, **_):
-    if "backend_compile" in event:
-      compiled.append(fun_name)
-  jax.monitoring.register_event_duration_secs_listener(listener)
-  try:
+  with _xla_compiles() as compiled:
     state = jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet))
-  finally:
-    jax.monitoring.unregister_event_duration_listener(listener)
   return workdir, state, compiled
 
 
@@ -272,8 +281,8 @@ def test_init_policy_that_does_not_fit_is_refused_before_compiling(smoke_config,
 
 
 def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
-  """run() compiles the train call on a thread while it inits / seeds / restores the state; that only saves time
-  if jit's own call then finds the executable instead of compiling again (a JAX behaviour, so it is checked)."""
+  """A new run compiles the train call on a thread while it inits and seeds its state; that only saves time if
+  jit's own call then finds the executable instead of compiling again (a JAX behaviour, so it is checked)."""
   sharding = jax.sharding.NamedSharding(ppo.make_mesh(), jax.sharding.PartitionSpec())
   make_call = lambda: ppo.jit_steps(lambda s: (jnp.cos(s) * 2.0, {"sum": s.sum()}), sharding, 3)
   template = jax.ShapeDtypeStruct((16,), jnp.float32)
@@ -282,14 +291,10 @@ def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
   train._compile_ahead(built).result()
 
   def compiles_of(call):
-    events, state = [], jax.block_until_ready(jax.device_put(jnp.ones(16, jnp.float32), sharding))
-    listener = lambda event, duration, **kwargs: events.append(event) if "backend_compile" in event else None
-    jax.monitoring.register_event_duration_secs_listener(listener)
-    try:
+    state = jax.block_until_ready(jax.device_put(jnp.ones(16, jnp.float32), sharding))
+    with _xla_compiles() as names:
       out = jax.block_until_ready(call(state))
-    finally:
-      jax.monitoring.unregister_event_duration_listener(listener)
-    return len(events), out
+    return len(names), out
   assert compiles_of(make_call())[0] == 1  # a call not compiled ahead compiles at its first use
   count, (state, metrics) = compiles_of(built.call)
   assert count == 0
