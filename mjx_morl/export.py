@@ -5,7 +5,8 @@
 The file holds the deployed part only (Fig. 2 of the paper): the encoder and actor weights, the normalizer of
 the actor and history observations, and a JSON `metadata` string with what a deploy loop needs (joint order,
 PD gains, torque limits, default pose, rates, action scaling, gait frequency, the force models' k and k_tau,
-network shape) plus the whole training config.
+network shape) plus the whole training config and the exploration noise it ended with (`exploration_std`,
+which a warm start resumes: mjx_morl/warm_start.py).
 """
 import argparse
 import json
@@ -57,6 +58,7 @@ def metadata(config: ml_collections.ConfigDict, params: networks.PolicyParams) -
       trained_preference=preferences.constant(c.mode, c.fixed_preference),
       activation=config.network.activation,
       layer_sizes={name: _layer_sizes(getattr(params, name)) for name in inference.NETWORKS},
+      exploration_std=np.exp(np.asarray(params.log_std, np.float64)).tolist(),
       actor_frame=[[name, n] for name, n in t1.ACTOR_FRAME],
       config=json.loads(config_lib.to_json(config)),
   )
@@ -86,8 +88,8 @@ def export_policy(config: ml_collections.ConfigDict, params: networks.PolicyPara
 def load_params(path) -> tuple[ml_collections.ConfigDict, networks.PolicyParams]:
   """(config, params) of an export, for `networks.deterministic_action` in MJX (evaluation of an export).
 
-  The decoder, critic and log_std are not exported: they come back as zeros of the stored config's shapes,
-  and the privileged normalizer as the identity.
+  The decoder, critic and log_std are not exported as arrays: they come back as zeros of the stored config's
+  shapes, and the privileged normalizer as the identity.
   """
   arrays, meta = inference.load_arrays(path)
   config = config_lib.from_json(json.dumps(meta["config"]))

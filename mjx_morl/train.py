@@ -66,15 +66,18 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
     config_lib.check_resumable(saved_cfg, cfg)
     if cfg.run.init_policy:
       log(f"run.init_policy is not used: resuming checkpoint {resume_step} of {workdir}")
-  init_arrays = warm_start.load(cfg) if cfg.run.init_policy and saved_cfg is None else None
+  init = warm_start.load(cfg) if cfg.run.init_policy and saved_cfg is None else None
   built = setup(cfg) if built is None else built
   compiled = None  # a resumed run compiles at its first call, so that a bad checkpoint's error exits at once
   if saved_cfg is None:
     compiled = _compile_ahead(built)
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
-    if init_arrays is not None:
-      state = warm_start.seed(cfg, built.env, built.nets, built.sharding, state, init_arrays)
-      log(f"seeded the encoder, actor and normalizer from {cfg.run.init_policy}")
+    if init is not None:
+      state = warm_start.seed(cfg, built.env, built.nets, built.sharding, state, init)
+      noise = (f"exploration noise (mean std {float(np.mean(init.exploration_std)):.3f})"
+               if init.exploration_std is not None else f"a fresh exploration noise "
+               f"(network.init_noise_std={cfg.network.init_noise_std}: the export holds none)")
+      log(f"seeded the encoder, actor, normalizer and {noise} from {cfg.run.init_policy}")
   else:
     fresh = (None if checkpoint.holds_env_states(saved_cfg)
              else _fresh_env_state(cfg, built, resume_step * sizes.env_steps_per_train_step, resume_step))

@@ -1,13 +1,18 @@
 """A new run seeded with an exported policy (`run.init_policy`), e.g. to fine-tune it under changed rewards.
 
-The export holds the deployed part only: encoder, actor and the actor / history normalizer. The critic,
-decoder, exploration noise and optimizer start fresh. The normalizer needs care. Brax keeps one sample count
+The export holds the deployed part and, in its metadata, the exploration noise it was trained with: a run
+seeded with the trained noise explores as the export's run ended, instead of from `network.init_noise_std`
+(0.5: the seeded policy's objectives fall to those of an untrained stage, docs/RESULTS.md, forty-ninth
+session). Exports without it (written before) leave the noise fresh. The critic, decoder and optimizer
+start fresh. The normalizer needs care. Brax keeps one sample count
 for all observation keys, and the export has no privileged statistics. With a small count, the first updates
 would replace the exported statistics and shift the inputs the actor was trained on. So the privileged
 statistics are estimated from a rollout of the seeded policy at the final curriculum level. Every statistic
 then counts as `num_timesteps` samples: the run's own data moves them as slowly as it would late in a run
 that long.
 """
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -19,8 +24,14 @@ from mjx_morl.envs import t1
 STATISTICS_STEPS = 100  # policy steps (2 s) of the rollout that estimates the privileged statistics
 
 
-def load(cfg) -> dict:
-  """The arrays of the export at `cfg.run.init_policy`, checked against `cfg` before anything compiles.
+class Init(NamedTuple):
+  """What a warm start takes from an export."""
+  arrays: dict  # the export's weights and normalizer statistics (inference.load_arrays)
+  exploration_std: np.ndarray | None  # [action size]; None: the export holds none
+
+
+def load(cfg) -> Init:
+  """What the export at `cfg.run.init_policy` seeds, checked against `cfg` before anything compiles.
 
   Raises:
     FileNotFoundError, ValueError: no export there, a broken one, or one whose networks `cfg` does not build.
@@ -39,13 +50,19 @@ def load(cfg) -> dict:
   if differ:
     raise ValueError(f"run.init_policy={path} does not fit this config: {'; '.join(differ)}. Set these "
                      f"to the export's values (its metadata holds its whole training config).")
-  return arrays
+  std = meta.get("exploration_std")
+  if std is not None:
+    std = np.asarray(std, np.float32)
+    if std.shape != (len(cfg.env.joint_names),) or not np.all(np.isfinite(std) & (std > 0)):
+      raise ValueError(f"run.init_policy={path}: metadata exploration_std must be {len(cfg.env.joint_names)} "
+                       f"positive numbers, got {meta['exploration_std']!r}; re-export the policy")
+  return Init(arrays, std)
 
 
 def seed(cfg, env: t1.T1Env, nets: networks.Networks, sharding: ppo.TrainState, state: ppo.TrainState,
-         arrays: dict) -> ppo.TrainState:
-  """`state` (a fresh run's) with the exported encoder, actor and normalizer, placed like `sharding`."""
-  params = export.with_exported(state.params, arrays)
+         init: Init) -> ppo.TrainState:
+  """`state` (a fresh run's) with the exported encoder, actor, normalizer and noise, placed like `sharding`."""
+  params = export.with_exported(state.params, init.arrays).replace(log_std=initial_log_std(init, state.params.log_std))
   privileged = np.asarray(_privileged_rollout(cfg, env, nets, params, jax.random.fold_in(state.rng, 1)))
   mean = {**params.normalizer.mean, "privileged": jnp.asarray(privileged.mean(axis=0), jnp.float32)}
   std = {**params.normalizer.std,
@@ -59,6 +76,11 @@ def seed(cfg, env: t1.T1Env, nets: networks.Networks, sharding: ppo.TrainState, 
   # before the schedule has measured the KL they cause.
   lr = jnp.asarray(ppo.LR_BOUNDS[0] if cfg.ppo.lr_schedule == "adaptive_kl" else cfg.ppo.learning_rate, jnp.float32)
   return jax.device_put(state.replace(params=params.replace(normalizer=normalizer), learning_rate=lr), sharding)
+
+
+def initial_log_std(init: Init, fresh: jax.Array) -> jax.Array:
+  """The export's exploration noise as log std, or `fresh` (a new run's) where the export holds none."""
+  return fresh if init.exploration_std is None else jnp.log(jnp.asarray(init.exploration_std, fresh.dtype))
 
 
 def _privileged_rollout(cfg, env, nets, params, key) -> jax.Array:

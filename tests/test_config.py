@@ -109,8 +109,8 @@ def test_shipped_morl_policies_were_trained_by_their_config_files():
     finetune = config_lib.load(os.path.join(ROOT, "configs", config_file))
     assert finetune.run.init_policy == f"policies/{seed}"  # relative to the root, where train runs
     finetune.run.init_policy = os.path.join(ROOT, finetune.run.init_policy)
-    arrays = warm_start.load(finetune)  # raises if the export does not fit the config's networks
-    assert {"actor/hidden_0/kernel", "normalizer/actor/mean"} <= set(arrays)
+    init = warm_start.load(finetune)  # raises if the export does not fit the config's networks
+    assert {"actor/hidden_0/kernel", "normalizer/actor/mean"} <= set(init.arrays)
 
 
 def test_resume_compatibility():

@@ -170,7 +170,7 @@ def test_load_params_round_trip(exported, params, smoke_config):
 
 
 # -------------------------------------------------------------------------------------------- metadata
-def test_metadata(exported, eval_env, smoke_config):
+def test_metadata(exported, params, eval_env, smoke_config):
   with np.load(exported) as npz:
     meta = json.loads(str(npz["metadata"]))
     files = set(npz.files)
@@ -187,6 +187,7 @@ def test_metadata(exported, eval_env, smoke_config):
       c.env.action_scale, c.env.action_clip, c.env.history_length)
   assert meta["gait_frequency"] == pytest.approx(np.mean(c.env.gait_frequency))
   assert meta["stand_when_still"] is c.env.stand_when_still
+  np.testing.assert_allclose(meta["exploration_std"], np.exp(params.log_std), rtol=1e-6)  # a warm start's noise
   assert (meta["force_to_velocity"], meta["torque_to_yaw_rate"]) == (
       c.perturb.force_to_velocity, c.perturb.torque_to_yaw_rate)
   assert meta["activation"] == c.network.activation

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_morl import checkpoint, export, ppo, train
+from mjx_morl import checkpoint, export, ppo, train, warm_start
 from mjx_morl.envs import t1
 from mjx_morl import config as config_lib
 
@@ -241,12 +241,15 @@ def test_init_policy_seeds_a_new_run_then_resume_ignores_it(smoke_config, built,
   cfg.run.init_policy = trained_export
   messages = []
   seeded = jax.device_get(train.run(cfg, str(tmp_path), max_calls=0, built=built, log=messages.append))
-  assert any("seeded" in m for m in messages)
+  assert any("seeded" in m and "exploration noise (mean std" in m for m in messages)
   fresh = jax.device_get(built.init_fn(jax.random.PRNGKey(cfg.seed)))
   for name in ("encoder", "actor"):
     _assert_same_run(getattr(seeded.params, name), getattr(trained.params, name))
-  for name in ("critic", "decoder", "log_std"):  # not in the export: as a fresh run's
+  for name in ("critic", "decoder"):  # not in the export: as a fresh run's
     _assert_same_run(getattr(seeded.params, name), getattr(fresh.params, name))
+  # The noise the trained run ended with (its updates moved it off the fresh one), not a fresh one.
+  assert np.max(np.abs(trained.params.log_std - fresh.params.log_std)) > 1e-4
+  np.testing.assert_allclose(seeded.params.log_std, trained.params.log_std, rtol=1e-5, atol=1e-6)
   norm = seeded.params.normalizer
   for key in ("actor", "history"):
     np.testing.assert_array_equal(norm.mean[key], trained.params.normalizer.mean[key])
@@ -265,6 +268,30 @@ def test_init_policy_seeds_a_new_run_then_resume_ignores_it(smoke_config, built,
   assert any("not used: resuming checkpoint 0" in m for m in messages)
   assert int(finished.params.normalizer.count) == cfg.num_timesteps + int(finished.env_steps)
   assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(finished.params))
+
+
+def test_init_policy_without_noise_starts_it_fresh_and_a_bad_one_is_refused(smoke_config, trained_export, tmp_path):
+  cfg = smoke_config.copy_and_resolve_references()
+  fresh = jnp.full((12,), np.log(cfg.network.init_noise_std), jnp.float32)
+
+  def with_noise(name, std):
+    with np.load(trained_export) as npz:
+      arrays = {k: npz[k] for k in npz.files}
+    meta = json.loads(str(arrays["metadata"]))
+    meta.pop("exploration_std")
+    arrays["metadata"] = np.asarray(json.dumps(meta if std is None else {**meta, "exploration_std": std}))
+    cfg.run.init_policy = str(tmp_path / name)
+    np.savez(cfg.run.init_policy, **arrays)
+    return warm_start.load(cfg)
+
+  older = with_noise("older.npz", None)  # an export written before the noise was
+  assert older.exploration_std is None
+  np.testing.assert_array_equal(warm_start.initial_log_std(older, fresh), fresh)
+  given = with_noise("given.npz", [0.1] * 6 + [0.2] * 6)
+  np.testing.assert_allclose(warm_start.initial_log_std(given, fresh), np.log([0.1] * 6 + [0.2] * 6), rtol=1e-6)
+  for name, std in (("short.npz", [0.1] * 11), ("negative.npz", [0.1] * 11 + [-0.1])):
+    with pytest.raises(ValueError, match="exploration_std must be 12 positive numbers"):
+      with_noise(name, std)
 
 
 def test_init_policy_that_does_not_fit_is_refused_before_compiling(smoke_config, trained_export, tmp_path):
