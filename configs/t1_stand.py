@@ -20,8 +20,9 @@ def get_config() -> ml_collections.ConfigDict:
   c = t1_finetune.get_config()
   c.num_timesteps = 120_000_000
   c.run.stop_at_env_steps = 113_049_600  # where the shipped run's time limit ended it (train step 575)
-  # About the noise the seed ended with (stage 2: 0.19). At the default 0.5 the first ~40 M env steps go to
-  # shrinking it again, and the seed's gait degrades meanwhile (docs/RESULTS.md, forty-third session).
+  # About the noise the seed ended with (stage 2: 0.19), which its export predates holding (mjx_morl/warm_start.py).
+  # At the default 0.5 the first ~40 M env steps go to shrinking it again, and the seed's gait degrades meanwhile
+  # (docs/RESULTS.md, forty-third session).
   c.network.init_noise_std = 0.2
   c.run.init_policy = "policies/t1_morl.npz"
   c.env.still_probability = 0.3
