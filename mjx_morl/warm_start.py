@@ -1,11 +1,11 @@
 """A new run seeded with an exported policy (`run.init_policy`), e.g. to fine-tune it under changed rewards.
 
-The export holds the deployed part and, in its metadata, the exploration noise it was trained with: a run
-seeded with the trained noise explores as the export's run ended, instead of from `network.init_noise_std`
-(0.5: the seeded policy's objectives fall to those of an untrained stage, docs/RESULTS.md, forty-ninth
-session). Exports without it (written before) leave the noise fresh. The critic, decoder and optimizer
-start fresh. The normalizer needs care. Brax keeps one sample count
-for all observation keys, and the export has no privileged statistics. With a small count, the first updates
+The export holds the deployed part and, in its metadata, the exploration noise its run ended with: a run
+seeded with it explores as the export's run ended, instead of from `network.init_noise_std` (0.5: the seeded
+policy's objectives fall to those of an untrained stage, docs/RESULTS.md, forty-ninth session). Exports
+written before they held it leave the noise fresh. The critic, decoder and optimizer start fresh.
+
+The normalizer needs care. Brax keeps one sample count for all observation keys, and the export has no privileged statistics. With a small count, the first updates
 would replace the exported statistics and shift the inputs the actor was trained on. So the privileged
 statistics are estimated from a rollout of the seeded policy at the final curriculum level. Every statistic
 then counts as `num_timesteps` samples: the run's own data moves them as slowly as it would late in a run
