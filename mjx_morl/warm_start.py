@@ -5,11 +5,11 @@ seeded with it explores as the export's run ended, instead of from `network.init
 policy's objectives fall to those of an untrained stage, docs/RESULTS.md, forty-ninth session). Exports
 written before they held it leave the noise fresh. The critic, decoder and optimizer start fresh.
 
-The normalizer needs care. Brax keeps one sample count for all observation keys, and the export has no privileged statistics. With a small count, the first updates
-would replace the exported statistics and shift the inputs the actor was trained on. So the privileged
-statistics are estimated from a rollout of the seeded policy at the final curriculum level. Every statistic
-then counts as `num_timesteps` samples: the run's own data moves them as slowly as it would late in a run
-that long.
+The normalizer needs care. Brax keeps one sample count for all observation keys, and the export has no
+privileged statistics. With a small count, the first updates would replace the exported statistics and shift
+the inputs the actor was trained on. So the privileged statistics are estimated from a rollout of the seeded
+policy at the final curriculum level. Every statistic then counts as `num_timesteps` samples: the run's own
+data moves them as slowly as it would late in a run that long.
 """
 from typing import NamedTuple
 
