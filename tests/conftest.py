@@ -1,8 +1,10 @@
 """Session-wide fixtures: one smoke config and one env, so compiled functions are shared across tests."""
+import json
 import os
 import tempfile
 
 import jax
+import numpy as np
 import pytest
 
 from configs import smoke
@@ -39,3 +41,16 @@ def reset_fn(env):
 @pytest.fixture(scope="session")
 def step_fn(env):
   return jax.jit(jax.vmap(env.step))
+
+
+@pytest.fixture(scope="session")
+def rewrite_export():
+  """Writes a copy of an export to `out` without the `drop` entries and with `metadata(meta)` as its metadata."""
+  def rewrite(path, out, drop=(), metadata=None):
+    with np.load(path) as npz:
+      arrays = {k: npz[k] for k in npz.files if k not in drop}
+    if metadata is not None:
+      arrays["metadata"] = np.asarray(json.dumps(metadata(json.loads(str(arrays["metadata"])))))
+    np.savez(out, **arrays)
+    return out
+  return rewrite

@@ -235,16 +235,7 @@ def test_preference_on_the_simplex_within_tolerance(exported):
   policy.act(**{**_random_inputs(np.random.default_rng(2)), "preference": np.array([2.0, 0.0005, 0.0])})
 
 
-def _rewrite(path, out, drop=(), metadata=None):
-  with np.load(path) as npz:
-    arrays = {k: npz[k] for k in npz.files if k not in drop}
-  if metadata is not None:
-    arrays["metadata"] = np.asarray(json.dumps(metadata(json.loads(str(arrays["metadata"])))))
-  np.savez(out, **arrays)
-  return out
-
-
-def test_bad_files(exported, tmp_path):
+def test_bad_files(exported, rewrite_export, tmp_path):
   with pytest.raises(FileNotFoundError, match="No exported policy"):
     NumpyPolicy.load(tmp_path / "missing.npz")
   garbage = tmp_path / "garbage.npz"
@@ -256,18 +247,18 @@ def test_bad_files(exported, tmp_path):
   with pytest.raises(ValueError, match="not a readable .npz"):
     NumpyPolicy.load(truncated)
   with pytest.raises(ValueError, match="lacks the arrays"):
-    NumpyPolicy.load(_rewrite(exported, tmp_path / "no_norm.npz", drop=("normalizer/history/std",)))
+    NumpyPolicy.load(rewrite_export(exported, tmp_path / "no_norm.npz", drop=("normalizer/history/std",)))
   with pytest.raises(ValueError, match="no 'metadata'"):
-    NumpyPolicy.load(_rewrite(exported, tmp_path / "no_meta.npz", drop=("metadata",)))
+    NumpyPolicy.load(rewrite_export(exported, tmp_path / "no_meta.npz", drop=("metadata",)))
   with pytest.raises(ValueError, match="format version"):
-    NumpyPolicy.load(_rewrite(exported, tmp_path / "v0.npz", metadata=lambda m: {**m, "format_version": 0}))
+    NumpyPolicy.load(rewrite_export(exported, tmp_path / "v0.npz", metadata=lambda m: {**m, "format_version": 0}))
   with pytest.raises(ValueError, match="metadata lacks"):
-    NumpyPolicy.load(_rewrite(exported, tmp_path / "no_kp.npz",
+    NumpyPolicy.load(rewrite_export(exported, tmp_path / "no_kp.npz",
                               metadata=lambda m: {k: v for k, v in m.items() if k != "kp"}))
   with pytest.raises(ValueError, match="actor frame"):
-    NumpyPolicy.load(_rewrite(exported, tmp_path / "frame.npz", metadata=lambda m: {**m, "actor_frame": []}))
+    NumpyPolicy.load(rewrite_export(exported, tmp_path / "frame.npz", metadata=lambda m: {**m, "actor_frame": []}))
   with pytest.raises(ValueError, match="lacks the arrays"):
-    export.load_params(_rewrite(exported, tmp_path / "no_actor.npz", drop=("actor/hidden_0/kernel",)))
+    export.load_params(rewrite_export(exported, tmp_path / "no_actor.npz", drop=("actor/hidden_0/kernel",)))
 
 
 def test_non_finite_params_are_not_exported(params, smoke_config, tmp_path):

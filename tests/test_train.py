@@ -270,18 +270,16 @@ def test_init_policy_seeds_a_new_run_then_resume_ignores_it(smoke_config, built,
   assert all(np.all(np.isfinite(x)) for x in jax.tree.leaves(finished.params))
 
 
-def test_init_policy_without_noise_starts_it_fresh_and_a_bad_one_is_refused(smoke_config, trained_export, tmp_path):
+def test_init_policy_without_noise_starts_it_fresh_and_a_bad_one_is_refused(smoke_config, trained_export,
+                                                                            rewrite_export, tmp_path):
   cfg = smoke_config.copy_and_resolve_references()
   fresh = jnp.full((12,), np.log(cfg.network.init_noise_std), jnp.float32)
 
   def with_noise(name, std):
-    with np.load(trained_export) as npz:
-      arrays = {k: npz[k] for k in npz.files}
-    meta = json.loads(str(arrays["metadata"]))
-    meta.pop("exploration_std")
-    arrays["metadata"] = np.asarray(json.dumps(meta if std is None else {**meta, "exploration_std": std}))
-    cfg.run.init_policy = str(tmp_path / name)
-    np.savez(cfg.run.init_policy, **arrays)
+    def noise(meta):
+      meta.pop("exploration_std")  # the trained export holds it
+      return meta if std is None else {**meta, "exploration_std": std}
+    cfg.run.init_policy = str(rewrite_export(trained_export, tmp_path / name, metadata=noise))
     return warm_start.load(cfg)
 
   older = with_noise("older.npz", None)  # an export written before the noise was
