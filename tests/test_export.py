@@ -254,7 +254,7 @@ def test_bad_files(exported, rewrite_export, tmp_path):
     NumpyPolicy.load(rewrite_export(exported, tmp_path / "v0.npz", metadata=lambda m: {**m, "format_version": 0}))
   with pytest.raises(ValueError, match="metadata lacks"):
     NumpyPolicy.load(rewrite_export(exported, tmp_path / "no_kp.npz",
-                              metadata=lambda m: {k: v for k, v in m.items() if k != "kp"}))
+                                    metadata=lambda m: {k: v for k, v in m.items() if k != "kp"}))
   with pytest.raises(ValueError, match="actor frame"):
     NumpyPolicy.load(rewrite_export(exported, tmp_path / "frame.npz", metadata=lambda m: {**m, "actor_frame": []}))
   with pytest.raises(ValueError, match="lacks the arrays"):
