@@ -39,17 +39,18 @@ def _timed(fn, *args):
   return compile_s, time.perf_counter() - start, out
 
 
-def bench_physics(env: t1.T1Env, num_envs: int, steps: int) -> dict:
-  data = jax.jit(jax.vmap(lambda k: env.reset(k).data))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+def bench_physics(env: t1.T1Env, state, steps: int) -> dict:
+  """`state`: a batch of reset env states; their physics data are stepped."""
   step = jax.vmap(mjx.step, in_axes=(None, 0))
   run = jax.jit(lambda d: jax.lax.scan(lambda d, _: (step(env.mjx_model, d), None), d, None,
                                        length=env.n_substeps * steps)[0])
-  compile_s, run_s, _ = _timed(run, data)
+  compile_s, run_s, _ = _timed(run, state.data)
+  num_envs = state.data.qpos.shape[0]
   return {"compile_s": compile_s, "run_s": run_s, "env_steps_per_s": num_envs * steps / run_s}
 
 
-def bench_env(env: t1.T1Env, num_envs: int, steps: int) -> dict:
-  state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+def bench_env(env: t1.T1Env, state, steps: int) -> dict:
+  num_envs = state.data.qpos.shape[0]
   zeros = jnp.zeros((num_envs, env.action_size))
   one = lambda s, _: (jax.vmap(env.auto_reset)(jax.vmap(env.step)(s, zeros)), None)
   run = jax.jit(lambda s: jax.lax.scan(one, s, None, length=steps)[0])
@@ -79,7 +80,10 @@ def bench(cfg, num_envs: int, steps: int, train_calls: int, parts=PARTS) -> dict
   cfg = cfg.copy_and_resolve_references()
   cfg.num_envs = num_envs
   env = t1.T1Env(cfg.env, cfg.reward, cfg.perturb)
-  measure = {"physics": lambda: bench_physics(env, num_envs, steps), "env": lambda: bench_env(env, num_envs, steps),
+  state = None  # reset once: its compile serves both the physics and the env part
+  if {"physics", "env"} & set(parts):
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+  measure = {"physics": lambda: bench_physics(env, state, steps), "env": lambda: bench_env(env, state, steps),
              "train": lambda: bench_train(cfg, train_calls)}
   return {"num_envs": num_envs, **{part: measure[part]() for part in PARTS if part in parts}}
 
