@@ -70,8 +70,8 @@ def test_home_pose_settles_on_the_feet(eval_env, eval_fns):
 
 def test_a_40N_pull_moves_the_robot_along_the_force(eval_fns):
   reset, step, set_conditions = eval_fns
-  state = reset(jax.random.split(jax.random.PRNGKey(2), 2))
-  direction = np.array([[0.0, -1.0], [np.sqrt(0.5), np.sqrt(0.5)]])
+  state = reset(jax.random.split(jax.random.PRNGKey(2), N))  # N envs: the step compiled for N serves
+  direction = np.array([[0.0, -1.0], [np.sqrt(0.5), np.sqrt(0.5)], [-1.0, 0.0], [np.sqrt(0.5), -np.sqrt(0.5)]])
   state = set_conditions(state, force=jnp.asarray(40.0 * direction))
   start = np.asarray(state.data.qpos[:, :2])
   state = _rollout(step, state, 15)
@@ -79,6 +79,17 @@ def test_a_40N_pull_moves_the_robot_along_the_force(eval_fns):
   assert np.all(np.linalg.norm(moved, axis=1) > 0.03), moved
   cosine = np.sum(moved * direction, axis=1) / np.linalg.norm(moved, axis=1)
   assert np.all(cosine > 0.9), (moved, cosine)
+
+
+def test_set_conditions_keeps_the_types_of_the_state(eval_env):
+  """A state given new conditions must have the dtypes (weak types too) of a reset one, or a jitted step
+  compiles again for it (40 s on a CPU)."""
+  types = lambda tree: jax.tree.map(lambda x: (x.shape, x.dtype, x.weak_type), tree)
+  state = jax.eval_shape(eval_env.reset, jax.random.PRNGKey(0))
+  conditioned = jax.eval_shape(lambda s: eval_env.set_conditions(
+      s, preference=(0.5, 1.5, 1.0), command=(0.4, 0.0, 0.2), force=(20.0, 0.0), torque_z=5.0), state)
+  standing = jax.eval_shape(lambda s: eval_env.set_conditions(s, command=(0.0, 0.0, 0.0)), state)
+  assert types(conditioned) == types(state) and types(standing) == types(state)
 
 
 def test_reported_torque_and_velocity(eval_env, eval_fns):
