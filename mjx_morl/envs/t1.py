@@ -264,7 +264,8 @@ class T1Env:
       command = jnp.asarray(command, jnp.float32)
       walking = jnp.any(command != 0) | (not self.cfg.stand_when_still)
       walk_f = self.default_gait_frequency if gait_frequency is None else gait_frequency
-      frequency = jnp.where(walking, walk_f, 0.0).astype(jnp.float32)  # weak-typed, it would retrace a jitted step
+      # float32, not weak-typed: a weak-typed leaf makes a jitted step compile again for the state
+      frequency = jnp.where(walking, walk_f, 0.0).astype(jnp.float32)
       info = info.replace(command=command, command_timer=NEVER + 0 * info.command_timer, gait_frequency=frequency)
     wrench = info.wrench
     if force is not None:
