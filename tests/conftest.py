@@ -16,6 +16,17 @@ CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(pref
 jax.config.update("jax_compilation_cache_dir", CACHE)
 
 
+@pytest.fixture(scope="module")
+def fresh_jax_caches():
+  """Empties JAX's in-process caches before a module lowers a program that another process compiled too.
+
+  A program traced after other tests can lower to a different module than in a fresh process (jnp helpers such as
+  `where` shared less), so it misses the persistent-cache entry that the bench's subprocess wrote: ~105 s for the
+  smoke train call on the CI's CPU.
+  """
+  jax.clear_caches()
+
+
 @pytest.fixture(scope="session")
 def smoke_config():
   return smoke.get_config()

@@ -123,7 +123,7 @@ def test_reconstruction_loss_falls_on_fixed_batch(smoke_config, env):
 
 
 @pytest.fixture(scope="module")
-def one_step(smoke_config, env):
+def one_step(fresh_jax_caches, smoke_config, env):
   """(state before, state after, metrics) of one compiled train step from seed 0."""
   c = smoke_config
   nets = networks.make_networks(c.network, env.observation_size, env.action_size, env.num_objectives)

@@ -21,7 +21,7 @@ quiet = lambda *_: None
 
 
 @pytest.fixture(scope="module")
-def built(smoke_config):
+def built(fresh_jax_caches, smoke_config):
   return train.setup(smoke_config)
 
 
