@@ -10,7 +10,7 @@ import numpy as np
 import optax
 import pytest
 
-from mjx_morl import networks, ppo
+from mjx_morl import networks, ppo, train
 from mjx_morl.envs import t1
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -123,16 +123,12 @@ def test_reconstruction_loss_falls_on_fixed_batch(smoke_config, env):
 
 
 @pytest.fixture(scope="module")
-def one_step(fresh_jax_caches, smoke_config, env):
-  """(state before, state after, metrics) of one compiled train step from seed 0."""
-  c = smoke_config
-  nets = networks.make_networks(c.network, env.observation_size, env.action_size, env.num_objectives)
-  init_fn, train_step = ppo.make_train_step(c, env, nets)
-  template = jax.eval_shape(init_fn, jax.random.PRNGKey(0))
-  call = ppo.jit_steps(train_step, ppo.state_sharding(template, ppo.make_mesh()), c.run.steps_per_call)
-  state = init_fn(jax.random.PRNGKey(c.seed))
+def one_step(fresh_jax_caches, smoke_config):
+  """(state before, state after, metrics) of one compiled train step from seed 0, as train.py builds it."""
+  built = train.setup(smoke_config)
+  state = built.init_fn(jax.random.PRNGKey(smoke_config.seed))
   before = jax.device_get(state)
-  after, metrics = call(state)
+  after, metrics = built.call(state)
   return before, jax.device_get(after), {k: np.asarray(v) for k, v in jax.device_get(metrics).items()}
 
 
