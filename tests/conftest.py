@@ -10,9 +10,11 @@ import pytest
 from configs import smoke
 from mjx_morl.envs.t1 import T1Env
 
-# Identical computations compiled by different tests (and subprocesses, which inherit the variable)
-# are compiled once: MJX compiles take 15-30 s on the CI's CPU.
-CACHE = os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="mjx_morl_jax_cache_"))
+# Identical computations compiled by different tests (and by pytest-xdist's workers and subprocesses, which
+# inherit the variable) are compiled once: MJX compiles take 15-30 s on the CI's CPU.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+  os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="mjx_morl_jax_cache_")
+CACHE = os.environ["JAX_COMPILATION_CACHE_DIR"]
 jax.config.update("jax_compilation_cache_dir", CACHE)
 
 
