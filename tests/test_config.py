@@ -92,21 +92,23 @@ def test_stored_configs_from_before_a_field_get_its_default():
 
 
 def test_shipped_policies_load_and_build_their_env():
-  for name in ("t1_morl", "t1_morl_stage1", "t1_morl_stand", "t1_morl_track", "t1_baseline"):
+  for name in ("t1_morl", "t1_morl_stage1", "t1_morl_stand", "t1_morl_track", "t1_baseline", "t1_baseline_track"):
     cfg, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
     env = t1.T1Env(cfg.env, cfg.reward, cfg.perturb, evaluation=True)
     assert env.action_size == 12
 
 
-def test_shipped_morl_policies_were_trained_by_their_config_files():
+def test_shipped_policies_were_trained_by_their_config_files():
   # Stage 1 is configs/t1.py's run; the shipped policy is stage 2, configs/t1_finetune.py seeded from stage 1;
-  # the standing and tracking variants are configs/t1_stand.py and configs/t1_track.py seeded from stage 2.
+  # the standing and tracking variants are configs/t1_stand.py and configs/t1_track.py seeded from stage 2, and
+  # the tracking variant's baseline is configs/t1_baseline_track.py seeded from the shipped baseline.
   for name, config_file in (("t1_morl_stage1", "t1.py"), ("t1_morl", "t1_finetune.py"),
-                            ("t1_morl_stand", "t1_stand.py"), ("t1_morl_track", "t1_track.py")):
+                            ("t1_morl_stand", "t1_stand.py"), ("t1_morl_track", "t1_track.py"),
+                            ("t1_baseline_track", "t1_baseline_track.py")):
     trained, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
     assert config_lib.incompatible_keys(trained, config_lib.load(os.path.join(ROOT, "configs", config_file))) == []
   for config_file, seed in (("t1_finetune.py", "t1_morl_stage1.npz"), ("t1_stand.py", "t1_morl.npz"),
-                            ("t1_track.py", "t1_morl.npz")):
+                            ("t1_track.py", "t1_morl.npz"), ("t1_baseline_track.py", "t1_baseline.npz")):
     finetune = config_lib.load(os.path.join(ROOT, "configs", config_file))
     assert finetune.run.init_policy == f"policies/{seed}"  # relative to the root, where train runs
     finetune.run.init_policy = os.path.join(ROOT, finetune.run.init_policy)
