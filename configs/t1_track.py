@@ -1,9 +1,9 @@
 """MORL, stage 3: the shipped stage-2 policy trained on with a sharper tracking kernel (σ = 0.10).
 
-`policies/t1_morl_track.npz` is this run (docs/RESULTS.md, fifty-eighth session). It meets the tracking target that
-its seed misses (MJX: +0.83 m/s against 20 N at w_c = 2, the seed +0.73) and still complies from 12 N, but at w_c = 2
-and zero command it wanders at up to 0.38 m/s, so 19 of 24 release trials come to rest within 1.5 s (the seed: 24),
-and `policies/t1_morl.npz` stays the main policy. Run it from the project root.
+`policies/t1_morl_track.npz` is this run (docs/RESULTS.md, fifty-ninth session). It meets the tracking target that
+its seed misses (MJX: +0.81 m/s against 20 N at w_c = 2, the seed +0.73), still complies from 12 N, and comes to
+rest within 1.12 s in all 24 release trials. Like its seed it steps in place at zero command rather than stand.
+Run it from the project root.
 """
 import ml_collections
 
@@ -19,4 +19,10 @@ def get_config() -> ml_collections.ConfigDict:
   # from the start of stage 1 learnt far slower (fifty-eighth session), a sharp kernel paying little far from the
   # command.
   c.reward.tracking_sigma = 0.10
+  # About the noise the seed ended with, as in configs/t1_stand.py. From the default 0.5 the variant wandered at up
+  # to 0.38 m/s at zero command and w_c = 2 (fifty-eighth session).
+  c.network.init_noise_std = 0.2
+  # Zero commands half the time: with 0.1 (72.9 M env steps), 0.3 and 0.5, 22, 23 and 24 of the 24 release trials came
+  # to rest within 1.5 s, tracking +0.79, +0.81 and +0.81 m/s against 20 N at w_c = 2 (fifty-ninth session).
+  c.env.still_probability = 0.5
   return c
