@@ -91,29 +91,31 @@ def test_stored_configs_from_before_a_field_get_its_default():
   assert back.num_envs == 4  # stored values stay
 
 
+# Each shipped policy, the config file whose run it is, and the export that run was seeded with (None: from scratch).
+TRAINED_BY = (("t1_morl_stage1", "t1.py", None), ("t1_morl", "t1_finetune.py", "t1_morl_stage1"),
+              ("t1_morl_stand", "t1_stand.py", "t1_morl"), ("t1_morl_track", "t1_track.py", "t1_morl"),
+              ("t1_baseline", "t1_baseline.py", None), ("t1_baseline_track", "t1_baseline_track.py", "t1_baseline"),
+              ("t1_sorl", "t1_sorl.py", None))
+
+
 def test_shipped_policies_load_and_build_their_env():
-  for name in ("t1_morl", "t1_morl_stage1", "t1_morl_stand", "t1_morl_track", "t1_baseline", "t1_baseline_track"):
+  assert sorted(f"{name}.npz" for name, _, _ in TRAINED_BY) == sorted(os.listdir(os.path.join(ROOT, "policies")))
+  for name, _, _ in TRAINED_BY:
     cfg, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
     env = t1.T1Env(cfg.env, cfg.reward, cfg.perturb, evaluation=True)
     assert env.action_size == 12
 
 
 def test_shipped_policies_were_trained_by_their_config_files():
-  # Stage 1 is configs/t1.py's run; the shipped policy is stage 2, configs/t1_finetune.py seeded from stage 1;
-  # the standing and tracking variants are configs/t1_stand.py and configs/t1_track.py seeded from stage 2, and
-  # the tracking variant's baseline is configs/t1_baseline_track.py seeded from the shipped baseline.
-  for name, config_file in (("t1_morl_stage1", "t1.py"), ("t1_morl", "t1_finetune.py"),
-                            ("t1_morl_stand", "t1_stand.py"), ("t1_morl_track", "t1_track.py"),
-                            ("t1_baseline_track", "t1_baseline_track.py")):
+  for name, config_file, seed in TRAINED_BY:
     trained, _ = export.load_params(os.path.join(ROOT, "policies", f"{name}.npz"))
-    assert config_lib.incompatible_keys(trained, config_lib.load(os.path.join(ROOT, "configs", config_file))) == []
-  for config_file, seed in (("t1_finetune.py", "t1_morl_stage1.npz"), ("t1_stand.py", "t1_morl.npz"),
-                            ("t1_track.py", "t1_morl.npz"), ("t1_baseline_track.py", "t1_baseline.npz")):
-    finetune = config_lib.load(os.path.join(ROOT, "configs", config_file))
-    assert finetune.run.init_policy == f"policies/{seed}"  # relative to the root, where train runs
-    finetune.run.init_policy = os.path.join(ROOT, finetune.run.init_policy)
-    init = warm_start.load(finetune)  # raises if the export does not fit the config's networks
-    assert {"actor/hidden_0/kernel", "normalizer/actor/mean"} <= set(init.arrays)
+    cfg = config_lib.load(os.path.join(ROOT, "configs", config_file))
+    assert config_lib.incompatible_keys(trained, cfg) == [], name
+    assert cfg.run.init_policy == ("" if seed is None else f"policies/{seed}.npz")  # relative to the root
+    if seed is not None:
+      cfg.run.init_policy = os.path.join(ROOT, cfg.run.init_policy)
+      init = warm_start.load(cfg)  # raises if the export does not fit the config's networks
+      assert {"actor/hidden_0/kernel", "normalizer/actor/mean"} <= set(init.arrays)
 
 
 def test_resume_compatibility():
