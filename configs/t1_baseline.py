@@ -1,4 +1,8 @@
-"""The paper's baseline: velocity tracking + regularization only, w = (2, 0, 1); forces act as disturbances."""
+"""The paper's baseline: velocity tracking + regularization only, w = (2, 0, 1); forces act as disturbances.
+
+Stage 1 of the shipped baseline: `policies/t1_baseline_stage1.npz` is this run (docs/RESULTS.md, fortieth session),
+and `configs/t1_baseline_track.py` trains it on into `policies/t1_baseline.npz`.
+"""
 import ml_collections
 
 from configs import t1

@@ -1,7 +1,8 @@
 """MORL, stage 2: the stage-1 policy of `configs/t1.py` trained on at the last curriculum level throughout.
 
-The shipped `policies/t1_morl.npz` is this run (docs/RESULTS.md, twenty-second session); it seeds from
-`policies/t1_morl_stage1.npz`, the export of `configs/t1.py`'s run. Run it from the project root.
+`policies/t1_morl_stage2.npz` is this run (docs/RESULTS.md, twenty-second session; the main policy until the
+sixtieth); it seeds from `policies/t1_morl_stage1.npz`, the export of `configs/t1.py`'s run. Stage 3,
+`configs/t1_track.py`, makes the main policy from it. Run it from the project root.
 """
 import ml_collections
 

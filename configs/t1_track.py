@@ -1,9 +1,9 @@
-"""MORL, stage 3: the shipped stage-2 policy trained on with a sharper tracking kernel (σ = 0.10).
+"""MORL, stage 3: the stage-2 policy trained on with a sharper tracking kernel (σ = 0.10).
 
-`policies/t1_morl_track.npz` is this run (docs/RESULTS.md, fifty-ninth session). It meets the tracking target that
-its seed misses (MJX: +0.81 m/s against 20 N at w_c = 2, the seed +0.73), still complies from 12 N, and comes to
-rest within 1.12 s in all 24 release trials. Like its seed it steps in place at zero command rather than stand.
-Run it from the project root.
+The main policy `policies/t1_morl.npz` is this run (docs/RESULTS.md, fifty-ninth session; shipped as
+`t1_morl_track.npz` until the sixtieth). It meets the tracking target that its seed misses (MJX: +0.81 m/s against
+20 N at w_c = 2, the seed +0.73), still complies from 12 N, and comes to rest within 1.12 s in all 24 release
+trials. Like its seed it steps in place at zero command rather than stand. Run it from the project root.
 """
 import ml_collections
 
@@ -12,7 +12,7 @@ from configs import t1_finetune
 
 def get_config() -> ml_collections.ConfigDict:
   c = t1_finetune.get_config()
-  c.run.init_policy = "policies/t1_morl.npz"
+  c.run.init_policy = "policies/t1_morl_stage2.npz"
   c.run.stop_at_env_steps = 80_000_000
   # Stage 2's 0.15 ended 0.07 m/s short of the target; re-scoring its gaits found the pull toward the commanded
   # speed grows as σ shrinks (docs/RESULTS.md, seventeenth session). It sharpens a policy that already walks: σ = 0.15
