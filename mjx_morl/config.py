@@ -70,7 +70,8 @@ def check_override_keys(cfg: ml_collections.ConfigDict, argv) -> None:
         section = ".".join(path) or "<top level>"
         valid = sorted(node.keys()) if isinstance(node, ml_collections.ConfigDict) else []
         raise ValueError(f"Unknown config key {match.group(1)!r}: section {section} has no field {key!r}. "
-                         f"Valid keys of {section}: {', '.join(valid)}")
+                         f"Valid keys of {section}: {', '.join(valid)}. An override cannot add a key; a config file "
+                         f"can (configs/t1_stand.py adds reward.scales.feet_stance).")
       node, path = node[key], path + [key]
 
 

@@ -25,6 +25,7 @@ def test_unknown_override_key_names_the_valid_keys():
   with pytest.raises(ValueError, match="foo") as e:
     config_lib.check_override_keys(cfg, ["--config.ppo.foo=1"])
   assert "learning_rate" in str(e.value) and "num_minibatches" in str(e.value)
+  assert "a config file can" in str(e.value)
   with pytest.raises(ValueError, match="num_envs"):
     config_lib.check_override_keys(cfg, ["--config.num_env=8"])
 
