@@ -70,12 +70,16 @@ def get_config() -> ml_collections.ConfigDict:
       # m/s: with a zero command and a force-equivalent velocity |k F| below this, the robot is to stand (feet_swing
       # pays nothing, a feet_stance scale pays for both feet down) though its gait clock runs. 0: never.
       stand_below=0.0,
+      # s: the robot is to stand only once the cue has held this long, so that from the step a command drops to zero
+      # a walker is not paid for having its feet down sooner (docs/RESULTS.md, sixty-second session). 0: at once.
+      stand_delay_s=0.0,
       # Regularization terms summed into r_r (Booster Gym's scales; the PPO reward is ctrl_dt * w . r).
       scales=ml_collections.ConfigDict(dict(
           survival=0.25, base_height=-20.0, orientation=-5.0, torques=-2e-4, torque_tiredness=-1e-2,
           power=-2e-3, lin_vel_z=-2.0, ang_vel_xy=-0.2, dof_vel=-1e-4, dof_acc=-1e-7, root_acc=-1e-4,
           action_rate=-1.0, dof_pos_limits=-1.0, feet_slip=-0.1, feet_yaw_diff=-1.0, feet_yaw_mean=-1.0,
           feet_roll=-0.1, feet_distance=-1.0, feet_swing=3.0,
+          feet_stance=0.0,  # the stand cue's reward (see stand_below); 0: off, as the cue is by default
       )),
   ))
 

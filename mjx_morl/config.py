@@ -71,7 +71,7 @@ def check_override_keys(cfg: ml_collections.ConfigDict, argv) -> None:
         valid = sorted(node.keys()) if isinstance(node, ml_collections.ConfigDict) else []
         raise ValueError(f"Unknown config key {match.group(1)!r}: section {section} has no field {key!r}. "
                          f"Valid keys of {section}: {', '.join(valid)}. An override cannot add a key; a config file "
-                         f"can (configs/t1_stand.py adds reward.scales.feet_stance).")
+                         f"can.")
       node, path = node[key], path + [key]
 
 
@@ -136,7 +136,8 @@ def from_json(text: str) -> ml_collections.ConfigDict:
   """The locked config of `to_json`'s output; JSON lists come back as the tuples the config files use.
 
   A config stored before a field was added to `configs/t1.py` gets that field's value from `BEFORE_FIELD`, else
-  its default there, so older checkpoints and exports still load and run as they were trained.
+  its default there (a reward term: scale 0), so older checkpoints and exports still load and run as they were
+  trained.
   """
   stored = _tuples(json.loads(text))
   for key, value in BEFORE_FIELD.items():
@@ -153,7 +154,9 @@ def _with_defaults(stored: dict, defaults: dict) -> dict:
   for key, value in defaults.items():
     if key not in out:
       out[key] = value
-    elif isinstance(value, dict) and isinstance(out[key], dict) and key != "scales":  # the terms are the run's own
+    elif isinstance(value, dict) and isinstance(out[key], dict) and key == "scales":
+      out[key] = {**dict.fromkeys(value, 0.0), **out[key]}  # a term the run had no scale for was never computed
+    elif isinstance(value, dict) and isinstance(out[key], dict):
       out[key] = _with_defaults(out[key], value)
   return out
 

@@ -82,13 +82,13 @@ def test_stored_configs_from_before_a_field_get_its_default():
   stored = json.loads(config_lib.to_json(config_lib.load(SMOKE)))
   del stored["perturb"]["force_warmup"], stored["env"]["solver_iterations"], stored["env"]["stand_when_still"]
   del stored["env"]["still_probability"]
-  del stored["reward"]["scales"]["feet_swing"]  # a run's reward terms are its own: not filled in
+  del stored["reward"]["scales"]["feet_swing"]  # a term the run had no scale for: 0, not today's 3.0
   back = config_lib.from_json(json.dumps(stored))
   # Fields whose default changed take the value they had before they existed, the others today's default.
   assert back.perturb.force_warmup == 0.0 and back.env.solver_iterations == 3 and back.env.stand_when_still is True
   assert back.env.ls_iterations == config_lib.load(SMOKE).env.ls_iterations  # stored: kept
   assert back.env.still_probability == config_lib.load(SMOKE).env.still_probability
-  assert "feet_swing" not in back.reward.scales
+  assert back.reward.scales.feet_swing == 0.0
   assert back.num_envs == 4  # stored values stay
 
 

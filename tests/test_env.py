@@ -160,6 +160,7 @@ def _config():
     (lambda c: c.perturb.update(dict(force_warmup=1.5)), "force_warmup"),
     (lambda c: c.reward.update(dict(penalty_curriculum=(2.0, 0.25))), "penalty_curriculum"),
     (lambda c: c.reward.update(dict(stand_below=-0.1)), "stand_below"),
+    (lambda c: c.reward.update(dict(stand_delay_s=-0.5)), "stand_delay_s"),
     (lambda c: c.env.update(dict(solver_iterations=0)), "solver_iterations"),
     # 9 substeps of delay fit 10 substeps of 2 ms, not the 5 of a 4 ms physics step
     (lambda c: c.env.update(dict(sim_dt=0.004)), r"action_delay_substeps.*\(0, 4\)"),
@@ -227,6 +228,30 @@ def test_stand_cue_pays_feet_stance_only_at_zero_command_without_force(eval_fns,
   assert stance([0.0, 0.0, 0.0], [2.0, 0.0]) == (1.0, 1.0)  # 2 N: |k F| = 0.06 m/s, still to stand
   assert stance([0.0, 0.0, 0.0], [20.0, 0.0])[0] == 0.0  # a pull to follow
   assert stance([0.5, 0.0, 0.0], [0.0, 0.0])[0] == 0.0  # a command to walk
+
+
+def test_stand_delay_pays_feet_stance_once_the_cue_has_held(eval_fns, smoke_config):
+  """reward.stand_delay_s: to stand once the cue has held that long (2 policy steps here); a command resets it."""
+  reset, _, set_conditions = eval_fns
+  c = copy.deepcopy(smoke_config)
+  c.reward.stand_below = 0.1
+  c.reward.stand_delay_s = 2 * c.env.ctrl_dt
+  c.reward.scales.feet_stance = 1.0
+  step = jax.jit(jax.vmap(t1.T1Env(c.env, c.reward, c.perturb, evaluation=True).step))
+  state = set_conditions(reset(jax.random.split(jax.random.PRNGKey(3), N)), command=jnp.zeros((N, 3)),
+                         force=jnp.zeros((N, 2)), torque_z=jnp.zeros(N))
+  action = jnp.zeros((N, 12))
+  paid = []
+  for held in (1, 2, 3):
+    state = step(state, action)
+    np.testing.assert_array_equal(state.info.stand_steps, held)
+    paid.append(np.asarray(state.metrics["reward/feet_stance"]))
+  np.testing.assert_array_equal(paid[0], 0.0)
+  np.testing.assert_array_equal(paid[1], 0.0)
+  np.testing.assert_array_equal(paid[2], 1.0)  # the third step of the cue: both feet still down from the reset pose
+  walking = step(set_conditions(state, command=jnp.tile(jnp.array([0.5, 0.0, 0.0]), (N, 1))), action)
+  np.testing.assert_array_equal(walking.info.stand_steps, 0)
+  np.testing.assert_array_equal(walking.metrics["reward/feet_stance"], 0.0)
 
 
 def test_env_keeps_its_own_copy_of_the_config():

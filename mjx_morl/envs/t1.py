@@ -60,6 +60,7 @@ class EnvInfo:
   filtered_velocity: jax.Array  # [3] EMA of (v_x, v_y, w_z), heading frame
   history: jax.Array  # [T, ACTOR_SIZE] most recent frame last
   rough: jax.Array  # () bool, which ground this episode walks on
+  stand_steps: jax.Array  # () int32 policy steps the stand cue has held without a break (reward.stand_delay_s)
 
 
 @struct.dataclass
@@ -103,6 +104,7 @@ class T1Env:
     self.dt = env_cfg.ctrl_dt
     self.n_substeps = int(round(env_cfg.ctrl_dt / env_cfg.sim_dt))
     self.episode_steps = int(round(env_cfg.episode_length_s / env_cfg.ctrl_dt))
+    self._stand_delay_steps = int(round(reward_cfg.stand_delay_s / env_cfg.ctrl_dt))
     self.default_gait_frequency = 0.5 * float(sum(env_cfg.gait_frequency))  # Hz, what `set_conditions` walks at
     self.scales = rewards.active_scales(reward_cfg.scales)
     m = self.mj_model
@@ -155,7 +157,8 @@ class T1Env:
         else perturbations.push_steps(keys["push"], self.perturb_cfg, self.dt),
         domain=domain, last_action=jnp.zeros(self.action_size), last_target=self.default_pose,
         last_joint_vel=jnp.zeros(self.action_size), last_root_vel=qvel[:6], last_feet_pos=feet_pos,
-        filtered_velocity=jnp.zeros(3), history=jnp.zeros((self.history_length, ACTOR_SIZE)), rough=rough)
+        filtered_velocity=jnp.zeros(3), history=jnp.zeros((self.history_length, ACTOR_SIZE)), rough=rough,
+        stand_steps=jnp.zeros((), jnp.int32))
     kinematics = self._kinematics(data, info)
     frame = self._actor_frame(kinematics, info, keys["obs"])
     info = info.replace(history=jnp.tile(frame, (self.history_length, 1)))
@@ -215,7 +218,8 @@ class T1Env:
     info = info.replace(
         last_action=action, last_target=target, last_joint_vel=kinematics["joint_vel"],
         last_root_vel=kinematics["root_vel"], last_feet_pos=kinematics["feet_pos"],
-        filtered_velocity=kinematics["filtered_velocity"])
+        filtered_velocity=kinematics["filtered_velocity"],
+        stand_steps=jnp.where(self._stand_cue(kinematics, info) > 0, state.info.stand_steps + 1, 0))
 
     frame = self._actor_frame(kinematics, info, keys["obs"])
     info = info.replace(history=jnp.concatenate([info.history[1:], frame[None]], axis=0))
@@ -387,11 +391,17 @@ class T1Env:
     idx = jnp.clip(jnp.round((xy + half) / (2 * half) * (n - 1)).astype(jnp.int32), 0, n - 1)
     return jnp.where(rough, grid[idx[1], idx[0]] * elevation + offset, 0.0)
 
-  def _rewards(self, k, info, torque, target, previous: EnvInfo):
+  def _external_velocity(self, k, info) -> jax.Array:
+    """[3] the force-equivalent velocity of the wrench held now, heading frame."""
     w = info.wrench
-    force_heading = k["heading"] @ w.force
-    v_ext = rewards.force_equivalent_velocity(
-        force_heading, w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
+    return rewards.force_equivalent_velocity(
+        k["heading"] @ w.force, w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
+
+  def _stand_cue(self, k, info) -> jax.Array:
+    return rewards.stand_cue(info.command, self._external_velocity(k, info), self.reward_cfg.stand_below)
+
+  def _rewards(self, k, info, torque, target, previous: EnvInfo):
+    v_ext = self._external_velocity(k, info)
     sigma, yaw_w = self.reward_cfg.tracking_sigma, self.reward_cfg.yaw_tracking_weight
     r_c = rewards.velocity_kernel(k["filtered_velocity"], info.command, sigma, yaw_w)
     r_f = rewards.velocity_kernel(k["filtered_velocity"], v_ext, sigma, yaw_w)
@@ -405,7 +415,8 @@ class T1Env:
         feet_yaw=k["feet_yaw"], base_yaw=k["yaw"], feet_roll=k["feet_roll"],
         feet_lateral_distance=k["feet_lateral_distance"], feet_distance_ref=self.reward_cfg.feet_distance_ref,
         gait_phase=info.gait_phase, swing_window=self.reward_cfg.swing_period, gait_frequency=info.gait_frequency,
-        stand=rewards.stand_cue(info.command, v_ext, self.reward_cfg.stand_below))
+        # To stand once the cue held for the steps before this one too (previous.stand_steps counts them).
+        stand=self._stand_cue(k, info) * (previous.stand_steps >= self._stand_delay_steps))
     start, end = self.reward_cfg.penalty_curriculum
     # Full penalties in evaluation, whatever curriculum level the protocol's reset passes.
     scale = 1.0 if self.evaluation else rewards.penalty_scale(info.curriculum, start, end)
@@ -467,6 +478,9 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
                      f"{tuple(reward_cfg.penalty_curriculum)}")
   if reward_cfg.stand_below < 0:
     raise ValueError(f"reward.stand_below must be >= 0 m/s (0: no stand cue), got {reward_cfg.stand_below}")
+  if reward_cfg.stand_delay_s < 0:
+    raise ValueError(f"reward.stand_delay_s must be >= 0 s (0: stand as soon as the cue holds), got "
+                     f"{reward_cfg.stand_delay_s}")
   if not 0 < reward_cfg.velocity_filter <= 1:
     raise ValueError(f"reward.velocity_filter must be in (0, 1], got {reward_cfg.velocity_filter}")
   ratio = env_cfg.ctrl_dt / env_cfg.sim_dt
