@@ -154,10 +154,9 @@ def _with_defaults(stored: dict, defaults: dict) -> dict:
   for key, value in defaults.items():
     if key not in out:
       out[key] = value
-    elif isinstance(value, dict) and isinstance(out[key], dict) and key == "scales":
-      out[key] = {**dict.fromkeys(value, 0.0), **out[key]}  # a term the run had no scale for was never computed
     elif isinstance(value, dict) and isinstance(out[key], dict):
-      out[key] = _with_defaults(out[key], value)
+      # A reward term the run had no scale for was never computed: scale 0, not today's default.
+      out[key] = {**dict.fromkeys(value, 0.0), **out[key]} if key == "scales" else _with_defaults(out[key], value)
   return out
 
 

@@ -220,7 +220,7 @@ def test_stand_cue_pays_feet_stance_only_at_zero_command_without_force(eval_fns,
   def stance(command, force):
     s = env.set_conditions(state, command=jnp.asarray(command), force=jnp.asarray(force), torque_z=0.0)
     k = env._kinematics(s.data, s.info)  # pylint: disable=protected-access
-    _, terms = env._rewards(k, s.info, jnp.zeros(12), env.default_pose, s.info)  # pylint: disable=protected-access
+    _, terms, _ = env._rewards(k, s.info, jnp.zeros(12), env.default_pose, s.info)  # pylint: disable=protected-access
     assert float(s.info.gait_frequency) > 0  # the clock runs: stand_when_still is off in the smoke config
     return float(terms["feet_stance"]), float(jnp.min(k["feet_contact"]))
 

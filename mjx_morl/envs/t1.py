@@ -214,12 +214,11 @@ class T1Env:
     data = jax.tree.map(lambda x: jnp.nan_to_num(x) if jnp.issubdtype(x.dtype, jnp.floating) else x, data)
     info = self._advance(info, keys)
     kinematics = self._kinematics(data, info)
-    reward, terms = self._rewards(kinematics, info, torque, target, state.info)
+    reward, terms, stand_steps = self._rewards(kinematics, info, torque, target, state.info)
     info = info.replace(
         last_action=action, last_target=target, last_joint_vel=kinematics["joint_vel"],
         last_root_vel=kinematics["root_vel"], last_feet_pos=kinematics["feet_pos"],
-        filtered_velocity=kinematics["filtered_velocity"],
-        stand_steps=jnp.where(self._stand_cue(kinematics, info) > 0, state.info.stand_steps + 1, 0))
+        filtered_velocity=kinematics["filtered_velocity"], stand_steps=stand_steps)
 
     frame = self._actor_frame(kinematics, info, keys["obs"])
     info = info.replace(history=jnp.concatenate([info.history[1:], frame[None]], axis=0))
@@ -391,17 +390,14 @@ class T1Env:
     idx = jnp.clip(jnp.round((xy + half) / (2 * half) * (n - 1)).astype(jnp.int32), 0, n - 1)
     return jnp.where(rough, grid[idx[1], idx[0]] * elevation + offset, 0.0)
 
-  def _external_velocity(self, k, info) -> jax.Array:
-    """[3] the force-equivalent velocity of the wrench held now, heading frame."""
-    w = info.wrench
-    return rewards.force_equivalent_velocity(
-        k["heading"] @ w.force, w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
-
-  def _stand_cue(self, k, info) -> jax.Array:
-    return rewards.stand_cue(info.command, self._external_velocity(k, info), self.reward_cfg.stand_below)
-
   def _rewards(self, k, info, torque, target, previous: EnvInfo):
-    v_ext = self._external_velocity(k, info)
+    """[3] objectives (r_c, r_f, r_r), the regularization terms, and the new `EnvInfo.stand_steps`."""
+    w = info.wrench
+    force_heading = k["heading"] @ w.force
+    v_ext = rewards.force_equivalent_velocity(
+        force_heading, w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
+    stand_steps = jnp.where(rewards.stand_cue(info.command, v_ext, self.reward_cfg.stand_below) > 0,
+                            previous.stand_steps + 1, 0)
     sigma, yaw_w = self.reward_cfg.tracking_sigma, self.reward_cfg.yaw_tracking_weight
     r_c = rewards.velocity_kernel(k["filtered_velocity"], info.command, sigma, yaw_w)
     r_f = rewards.velocity_kernel(k["filtered_velocity"], v_ext, sigma, yaw_w)
@@ -415,13 +411,13 @@ class T1Env:
         feet_yaw=k["feet_yaw"], base_yaw=k["yaw"], feet_roll=k["feet_roll"],
         feet_lateral_distance=k["feet_lateral_distance"], feet_distance_ref=self.reward_cfg.feet_distance_ref,
         gait_phase=info.gait_phase, swing_window=self.reward_cfg.swing_period, gait_frequency=info.gait_frequency,
-        # To stand once the cue held for the steps before this one too (previous.stand_steps counts them).
-        stand=self._stand_cue(k, info) * (previous.stand_steps >= self._stand_delay_steps))
+        # To stand once the cue holds now and held for the delay's steps before this one.
+        stand=(stand_steps > self._stand_delay_steps).astype(jnp.float32))
     start, end = self.reward_cfg.penalty_curriculum
     # Full penalties in evaluation, whatever curriculum level the protocol's reset passes.
     scale = 1.0 if self.evaluation else rewards.penalty_scale(info.curriculum, start, end)
     r_r, terms = rewards.regularization(inputs, self.scales, scale)
-    return jnp.stack([r_c, r_f, r_r]), terms
+    return jnp.stack([r_c, r_f, r_r]), terms, stand_steps
 
   def _actor_frame(self, k: dict, info, rng) -> jax.Array:
     """The 51 deployable values of Table I from the step's kinematics, with Gaussian sensor noise."""
