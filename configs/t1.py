@@ -73,6 +73,8 @@ def get_config() -> ml_collections.ConfigDict:
       # s: the robot is to stand only once the cue has held this long, so that from the step a command drops to zero
       # a walker is not paid for having its feet down sooner (docs/RESULTS.md, sixty-second session). 0: at once.
       stand_delay_s=0.0,
+      # s: after a push the robot is to stand again only this much later, free to step to recover. 0: at once.
+      stand_after_push_s=0.0,
       # Regularization terms summed into r_r (Booster Gym's scales; the PPO reward is ctrl_dt * w . r).
       scales=ml_collections.ConfigDict(dict(
           survival=0.25, base_height=-20.0, orientation=-5.0, torques=-2e-4, torque_tiredness=-1e-2,

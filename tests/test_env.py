@@ -161,6 +161,7 @@ def _config():
     (lambda c: c.reward.update(dict(penalty_curriculum=(2.0, 0.25))), "penalty_curriculum"),
     (lambda c: c.reward.update(dict(stand_below=-0.1)), "stand_below"),
     (lambda c: c.reward.update(dict(stand_delay_s=-0.5)), "stand_delay_s"),
+    (lambda c: c.reward.update(dict(stand_after_push_s=-1.0)), "stand_after_push_s"),
     (lambda c: c.env.update(dict(solver_iterations=0)), "solver_iterations"),
     # 9 substeps of delay fit 10 substeps of 2 ms, not the 5 of a 4 ms physics step
     (lambda c: c.env.update(dict(sim_dt=0.004)), r"action_delay_substeps.*\(0, 4\)"),
@@ -252,6 +253,36 @@ def test_stand_delay_pays_feet_stance_once_the_cue_has_held(eval_fns, smoke_conf
   walking = step(set_conditions(state, command=jnp.tile(jnp.array([0.5, 0.0, 0.0]), (N, 1))), action)
   np.testing.assert_array_equal(walking.info.stand_steps, 0)
   np.testing.assert_array_equal(walking.metrics["reward/feet_stance"], 0.0)
+
+
+@pytest.mark.parametrize("after_push_steps", [0, 3])
+def test_a_push_stops_standing_for_stand_after_push_s(eval_fns, smoke_config, after_push_steps):
+  """reward.stand_after_push_s: a push lets the robot step unpaid by feet_stance for that long; 0 changes nothing."""
+  reset, _, set_conditions = eval_fns
+  c = copy.deepcopy(smoke_config)
+  c.reward.update(dict(stand_below=0.1, stand_delay_s=2 * c.env.ctrl_dt,
+                       stand_after_push_s=after_push_steps * c.env.ctrl_dt))
+  c.reward.scales.feet_stance = 1.0
+  env = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
+  state = jax.tree.map(lambda x: x[0], set_conditions(reset(jax.random.split(jax.random.PRNGKey(4), N)),
+                                                      command=jnp.zeros((N, 3)), force=jnp.zeros((N, 2)),
+                                                      torque_z=jnp.zeros(N)))
+  k = env._kinematics(state.data, state.info)  # pylint: disable=protected-access
+  info = state.info.replace(stand_steps=jnp.asarray(10, jnp.int32))  # standing for a while, both feet down
+
+  def paid(info, pushed):
+    previous = info.replace(push_timer=jnp.asarray(1 if pushed else 100, jnp.int32))
+    _, terms, steps = env._rewards(k, info, jnp.zeros(12), env.default_pose, previous)  # pylint: disable=protected-access
+    return float(terms["feet_stance"]), info.replace(stand_steps=steps)
+
+  assert paid(info, pushed=False)[0] == 1.0
+  stance, info = paid(info, pushed=True)
+  stances = [stance]
+  for _ in range(after_push_steps + 1):
+    stance, info = paid(info, pushed=False)
+    stances.append(stance)
+  # Unpaid on the push's step and the after_push_steps - 1 after it, then paid again.
+  assert stances == [0.0] * after_push_steps + [1.0] * (len(stances) - after_push_steps)
 
 
 def test_env_keeps_its_own_copy_of_the_config():

@@ -60,7 +60,7 @@ class EnvInfo:
   filtered_velocity: jax.Array  # [3] EMA of (v_x, v_y, w_z), heading frame
   history: jax.Array  # [T, ACTOR_SIZE] most recent frame last
   rough: jax.Array  # () bool, which ground this episode walks on
-  stand_steps: jax.Array  # () int32 policy steps the stand cue has held without a break (reward.stand_delay_s)
+  stand_steps: jax.Array  # () int32 steps the stand cue has held unbroken (reward.stand_delay_s), cut by a push
 
 
 @struct.dataclass
@@ -105,6 +105,7 @@ class T1Env:
     self.n_substeps = int(round(env_cfg.ctrl_dt / env_cfg.sim_dt))
     self.episode_steps = int(round(env_cfg.episode_length_s / env_cfg.ctrl_dt))
     self._stand_delay_steps = int(round(reward_cfg.stand_delay_s / env_cfg.ctrl_dt))
+    self._stand_after_push_steps = int(round(reward_cfg.stand_after_push_s / env_cfg.ctrl_dt))
     self.default_gait_frequency = 0.5 * float(sum(env_cfg.gait_frequency))  # Hz, what `set_conditions` walks at
     self.scales = rewards.active_scales(reward_cfg.scales)
     m = self.mj_model
@@ -306,9 +307,14 @@ class T1Env:
   def _apply_push(self, data, info, rng):
     if self.evaluation:
       return data
-    push = (info.push_timer <= 1).astype(jnp.float32)
+    push = self._pushed(info).astype(jnp.float32)
     kick = perturbations.push_velocity(rng, self.perturb_cfg, info.curriculum) * push
     return data.replace(qvel=data.qvel.at[0:3].add(kick))
+
+  @staticmethod
+  def _pushed(info) -> jax.Array:
+    """() bool: this step kicks the trunk (never in evaluation, whose push timer does not run out)."""
+    return info.push_timer <= 1
 
   def _physics(self, model, data, info, target):
     """n_substeps of PD control + MJX physics, the external wrench held on the trunk's CoM."""
@@ -398,6 +404,11 @@ class T1Env:
         force_heading, w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
     stand_steps = jnp.where(rewards.stand_cue(info.command, v_ext, self.reward_cfg.stand_below) > 0,
                             previous.stand_steps + 1, 0)
+    # A push holds the count where standing resumes stand_after_push_s later, so the robot may step to recover
+    # unpaid by feet_stance; with 0 the step's `stand` is as without the push.
+    stand_steps = jnp.where(self._pushed(previous),
+                            jnp.minimum(stand_steps, self._stand_delay_steps + 1 - self._stand_after_push_steps),
+                            stand_steps)
     sigma, yaw_w = self.reward_cfg.tracking_sigma, self.reward_cfg.yaw_tracking_weight
     r_c = rewards.velocity_kernel(k["filtered_velocity"], info.command, sigma, yaw_w)
     r_f = rewards.velocity_kernel(k["filtered_velocity"], v_ext, sigma, yaw_w)
@@ -477,6 +488,9 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
   if reward_cfg.stand_delay_s < 0:
     raise ValueError(f"reward.stand_delay_s must be >= 0 s (0: stand as soon as the cue holds), got "
                      f"{reward_cfg.stand_delay_s}")
+  if reward_cfg.stand_after_push_s < 0:
+    raise ValueError(f"reward.stand_after_push_s must be >= 0 s (0: a push does not stop standing), got "
+                     f"{reward_cfg.stand_after_push_s}")
   if not 0 < reward_cfg.velocity_filter <= 1:
     raise ValueError(f"reward.velocity_filter must be in (0, 1], got {reward_cfg.velocity_filter}")
   ratio = env_cfg.ctrl_dt / env_cfg.sim_dt
