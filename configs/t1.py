@@ -75,6 +75,9 @@ def get_config() -> ml_collections.ConfigDict:
       stand_delay_s=0.0,
       # s: after a push the robot is to stand again only this much later, free to step to recover. 0: at once.
       stand_after_push_s=0.0,
+      # feet_stance pays (1 + this * w_f) times its scale: the compliant end, trained to step with a pull, is paid
+      # more to stand when nothing pulls. 0: the same at every preference.
+      stance_gain_per_w_f=0.0,
       # Regularization terms summed into r_r (Booster Gym's scales; the PPO reward is ctrl_dt * w . r).
       scales=ml_collections.ConfigDict(dict(
           survival=0.25, base_height=-20.0, orientation=-5.0, torques=-2e-4, torque_tiredness=-1e-2,

@@ -156,9 +156,9 @@ def feet_swing(s):
 
 
 def feet_stance(s):
-  """1 while both feet touch the ground and the robot is to stand (`stand`: zero command, little or no force;
-  the gait clock may run, so the policy must tell standing from stepping by what it senses); reward."""
-  return jnp.all(s["feet_contact"] > 0.5).astype(jnp.float32) * s["stand"]
+  """`stance_weight` while both feet touch the ground and the robot is to stand (`stand`: zero command, little or
+  no force; the gait clock may run, so the policy must tell standing from stepping by what it senses); reward."""
+  return jnp.all(s["feet_contact"] > 0.5).astype(jnp.float32) * s["stand"] * s["stance_weight"]
 
 
 def _wrap(angle: jax.Array) -> jax.Array:

@@ -162,6 +162,7 @@ def _config():
     (lambda c: c.reward.update(dict(stand_below=-0.1)), "stand_below"),
     (lambda c: c.reward.update(dict(stand_delay_s=-0.5)), "stand_delay_s"),
     (lambda c: c.reward.update(dict(stand_after_push_s=-1.0)), "stand_after_push_s"),
+    (lambda c: c.reward.update(dict(stance_gain_per_w_f=-0.5)), "stance_gain_per_w_f"),
     (lambda c: c.env.update(dict(solver_iterations=0)), "solver_iterations"),
     # 9 substeps of delay fit 10 substeps of 2 ms, not the 5 of a 4 ms physics step
     (lambda c: c.env.update(dict(sim_dt=0.004)), r"action_delay_substeps.*\(0, 4\)"),
@@ -229,6 +230,27 @@ def test_stand_cue_pays_feet_stance_only_at_zero_command_without_force(eval_fns,
   assert stance([0.0, 0.0, 0.0], [2.0, 0.0]) == (1.0, 1.0)  # 2 N: |k F| = 0.06 m/s, still to stand
   assert stance([0.0, 0.0, 0.0], [20.0, 0.0])[0] == 0.0  # a pull to follow
   assert stance([0.5, 0.0, 0.0], [0.0, 0.0])[0] == 0.0  # a command to walk
+
+
+@pytest.mark.parametrize("gain", [0.0, 1.5])
+def test_stance_gain_pays_the_compliant_end_more_to_stand(eval_fns, smoke_config, gain):
+  """reward.stance_gain_per_w_f: feet_stance pays (1 + gain w_f) times its scale; 0 pays every preference alike."""
+  reset, _, set_conditions = eval_fns
+  c = copy.deepcopy(smoke_config)
+  c.reward.update(dict(stand_below=0.1, stance_gain_per_w_f=gain))
+  c.reward.scales.feet_stance = 2.0
+  env = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
+  state = jax.tree.map(lambda x: x[0], set_conditions(reset(jax.random.split(jax.random.PRNGKey(5), N)),
+                                                      command=jnp.zeros((N, 3)), force=jnp.zeros((N, 2)),
+                                                      torque_z=jnp.zeros(N)))
+  k = env._kinematics(state.data, state.info)  # pylint: disable=protected-access
+
+  def paid(w_f):
+    s = env.set_conditions(state, preference=jnp.array([2.0 - w_f, w_f, 1.0]))
+    _, terms, _ = env._rewards(k, s.info, jnp.zeros(12), env.default_pose, s.info)  # pylint: disable=protected-access
+    return float(terms["feet_stance"])
+
+  assert [paid(w_f) for w_f in (0.0, 1.0, 2.0)] == pytest.approx([2.0 * (1.0 + gain * w_f) for w_f in (0.0, 1.0, 2.0)])
 
 
 def test_stand_delay_pays_feet_stance_once_the_cue_has_held(eval_fns, smoke_config):

@@ -67,8 +67,9 @@ def test_stand_cue_needs_zero_command_and_little_force():
 
 
 def test_feet_stance_pays_both_feet_down_only_when_to_stand():
-  s = dict(feet_contact=jnp.array([1.0, 1.0]), stand=jnp.array(1.0))
+  s = dict(feet_contact=jnp.array([1.0, 1.0]), stand=jnp.array(1.0), stance_weight=jnp.array(1.0))
   assert float(rewards.feet_stance(s)) == 1.0
+  assert float(rewards.feet_stance(dict(s, stance_weight=jnp.array(3.0)))) == 3.0
   assert float(rewards.feet_stance(dict(s, feet_contact=jnp.array([1.0, 0.0])))) == 0.0
   assert float(rewards.feet_stance(dict(s, stand=jnp.array(0.0)))) == 0.0
 

@@ -423,7 +423,9 @@ class T1Env:
         feet_lateral_distance=k["feet_lateral_distance"], feet_distance_ref=self.reward_cfg.feet_distance_ref,
         gait_phase=info.gait_phase, swing_window=self.reward_cfg.swing_period, gait_frequency=info.gait_frequency,
         # To stand once the cue holds now and held for the delay's steps before this one.
-        stand=(stand_steps > self._stand_delay_steps).astype(jnp.float32))
+        stand=(stand_steps > self._stand_delay_steps).astype(jnp.float32),
+        # The compliant end, which a pull must find ready to step, is paid more to stand when nothing pulls.
+        stance_weight=1.0 + self.reward_cfg.stance_gain_per_w_f * info.preference[1])
     start, end = self.reward_cfg.penalty_curriculum
     # Full penalties in evaluation, whatever curriculum level the protocol's reset passes.
     scale = 1.0 if self.evaluation else rewards.penalty_scale(info.curriculum, start, end)
@@ -488,6 +490,9 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
   if reward_cfg.stand_delay_s < 0:
     raise ValueError(f"reward.stand_delay_s must be >= 0 s (0: stand as soon as the cue holds), got "
                      f"{reward_cfg.stand_delay_s}")
+  if reward_cfg.stance_gain_per_w_f < 0:
+    raise ValueError(f"reward.stance_gain_per_w_f must be >= 0 (0: feet_stance pays the same at every preference), "
+                     f"got {reward_cfg.stance_gain_per_w_f}")
   if reward_cfg.stand_after_push_s < 0:
     raise ValueError(f"reward.stand_after_push_s must be >= 0 s (0: a push does not stop standing), got "
                      f"{reward_cfg.stand_after_push_s}")
