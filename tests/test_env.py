@@ -232,18 +232,24 @@ def test_stand_cue_pays_feet_stance_only_at_zero_command_without_force(eval_fns,
   assert stance([0.5, 0.0, 0.0], [0.0, 0.0])[0] == 0.0  # a command to walk
 
 
+def _still_episode(eval_fns, smoke_config, seed, feet_stance, **reward):
+  """An evaluation env with `reward` keys and a feet_stance scale set, one of its episodes at zero command and no
+  force, and that episode's kinematics."""
+  reset, _, set_conditions = eval_fns
+  c = copy.deepcopy(smoke_config)
+  c.reward.update(reward)
+  c.reward.scales.feet_stance = feet_stance
+  env = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
+  state = jax.tree.map(lambda x: x[0], set_conditions(reset(jax.random.split(jax.random.PRNGKey(seed), N)),
+                                                      command=jnp.zeros((N, 3)), force=jnp.zeros((N, 2)),
+                                                      torque_z=jnp.zeros(N)))
+  return env, state, env._kinematics(state.data, state.info)  # pylint: disable=protected-access
+
+
 @pytest.mark.parametrize("gain", [0.0, 1.5])
 def test_stance_gain_pays_the_compliant_end_more_to_stand(eval_fns, smoke_config, gain):
   """reward.stance_gain_per_w_f: feet_stance pays (1 + gain w_f) times its scale; 0 pays every preference alike."""
-  reset, _, set_conditions = eval_fns
-  c = copy.deepcopy(smoke_config)
-  c.reward.update(dict(stand_below=0.1, stance_gain_per_w_f=gain))
-  c.reward.scales.feet_stance = 2.0
-  env = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
-  state = jax.tree.map(lambda x: x[0], set_conditions(reset(jax.random.split(jax.random.PRNGKey(5), N)),
-                                                      command=jnp.zeros((N, 3)), force=jnp.zeros((N, 2)),
-                                                      torque_z=jnp.zeros(N)))
-  k = env._kinematics(state.data, state.info)  # pylint: disable=protected-access
+  env, state, k = _still_episode(eval_fns, smoke_config, 5, 2.0, stand_below=0.1, stance_gain_per_w_f=gain)
 
   def paid(w_f):
     s = env.set_conditions(state, preference=jnp.array([2.0 - w_f, w_f, 1.0]))
@@ -280,16 +286,9 @@ def test_stand_delay_pays_feet_stance_once_the_cue_has_held(eval_fns, smoke_conf
 @pytest.mark.parametrize("after_push_steps", [0, 3])
 def test_a_push_stops_standing_for_stand_after_push_s(eval_fns, smoke_config, after_push_steps):
   """reward.stand_after_push_s: a push lets the robot step unpaid by feet_stance for that long; 0 changes nothing."""
-  reset, _, set_conditions = eval_fns
-  c = copy.deepcopy(smoke_config)
-  c.reward.update(dict(stand_below=0.1, stand_delay_s=2 * c.env.ctrl_dt,
-                       stand_after_push_s=after_push_steps * c.env.ctrl_dt))
-  c.reward.scales.feet_stance = 1.0
-  env = t1.T1Env(c.env, c.reward, c.perturb, evaluation=True)
-  state = jax.tree.map(lambda x: x[0], set_conditions(reset(jax.random.split(jax.random.PRNGKey(4), N)),
-                                                      command=jnp.zeros((N, 3)), force=jnp.zeros((N, 2)),
-                                                      torque_z=jnp.zeros(N)))
-  k = env._kinematics(state.data, state.info)  # pylint: disable=protected-access
+  dt = smoke_config.env.ctrl_dt
+  env, state, k = _still_episode(eval_fns, smoke_config, 4, 1.0, stand_below=0.1, stand_delay_s=2 * dt,
+                                 stand_after_push_s=after_push_steps * dt)
   info = state.info.replace(stand_steps=jnp.asarray(10, jnp.int32))  # standing for a while, both feet down
 
   def paid(info, pushed):
