@@ -2,10 +2,10 @@
 
 `policies/t1_morl_robust.npz` is this run (docs/RESULTS.md, sixty-seventh session: c). Against 60–80 N pushes at zero
 command it is the first policy not below the baseline at any of them, and above it at 70 N (MORL-m and -f, 200
-paired trials); 100 % at 30–50 N for MORL-c, -m and -f. That was the seed's luck: with seeds 1 and 2 this config
-is level with the baseline over the three seeds (sixty-eighth session). It tracks worse than the main policy (MJX:
-+0.52 m/s against 20 N at w_c = 2, the main +0.81) and steps in place at w_c = 0 instead of standing. Run it from
-the project root.
+paired trials); 100 % at 30–50 N for MORL-c, -m and -f. That was the seed's luck: over seeds 0-2 this config is
+level with the baseline at 70 N and below it at 60 N for MORL-m and -f (sixty-eighth session). It tracks worse
+than the main policy (MJX: +0.52 m/s against 20 N at w_c = 2, the main +0.81) and steps in place at w_c = 0
+instead of standing. Run it from the project root.
 """
 import ml_collections
 
