@@ -1,11 +1,11 @@
-"""MORL, stage 3: stage 3's recipe with training pushes of 1.2 m/s and the delayed stand cue, for robustness.
+"""MORL, stage 3: stage 3's recipe with training pushes of 1.5 m/s and the delayed stand cue, for robustness.
 
-`policies/t1_morl_robust.npz` is this run (docs/RESULTS.md, sixty-seventh session: c). Against 60–80 N pushes at zero
-command it is the first policy not below the baseline at any of them, and above it at 70 N (MORL-m and -f, 200
-paired trials); 100 % at 30–50 N for MORL-c, -m and -f. That was the seed's luck: over seeds 0-2 this config is
-level with the baseline at 70 N and below it at 60 N for MORL-m and -f (sixty-eighth session). It tracks worse
-than the main policy (MJX: +0.52 m/s against 20 N at w_c = 2, the main +0.81) and steps in place at w_c = 0
-instead of standing. Run it from the project root.
+`policies/t1_morl_robust.npz` is this run (docs/RESULTS.md, sixty-ninth session: seed 0). Against 60–80 N pushes
+at zero command it is above the baseline at 70 and 80 N for MORL-c, -m and -f (200 paired trials, p < 0.001), and
+so was the same config with seed 1; 100 % at 30–50 N. It pays in tracking (MJX: +0.37 m/s against 20 N at
+w_c = 2, the main policy +0.81) and steps in place at w_c = 0 instead of standing. With 1.2 m/s pushes the same
+recipe was level with the baseline over three seeds (sixty-seventh and sixty-eighth sessions) and tracked +0.52.
+Run it from the project root.
 """
 import ml_collections
 
@@ -14,10 +14,13 @@ from configs import t1_track
 
 def get_config() -> ml_collections.ConfigDict:
   c = t1_track.get_config()
-  c.num_timesteps = 140_000_000  # the schedule the shipped run followed; it stops at t1_track's 80 M
+  c.num_timesteps = 140_000_000  # the schedule the shipped run followed
+  # Where the shipped run's GPU call ended (train step 355), short of t1_track's 80 M.
+  c.run.stop_at_env_steps = 69_795_840
   # Pushes while training are the lever for robustness while standing: 0.8 m/s lifted 60 N survival from 0–18 %
-  # to 31–72 %, 1.2 m/s MORL-f to 90 % (docs/RESULTS.md, sixty-sixth session).
-  c.perturb.push_velocity = (1.2, 1.2)
+  # to 31–72 %, 1.2 m/s MORL-f to 90 % (docs/RESULTS.md, sixty-sixth session), and 1.5 m/s put every preference
+  # above the baseline at 70 and 80 N in two seeds, where 1.2 m/s was level with it (sixty-ninth session).
+  c.perturb.push_velocity = (1.5, 1.5)
   # The stand cue of configs/t1_stand.py, delayed by 1 s so a command dropping to zero does not pay a slow walker
   # (sixty-second and sixty-fifth sessions), with zero commands 20 % of the time rather than t1_track's 50 %.
   c.env.still_probability = 0.2
