@@ -102,6 +102,9 @@ def get_config() -> ml_collections.ConfigDict:
       force_warmup=0.1,
       push_interval_s=(4.0, 8.0),
       push_velocity=(0.0, 0.6),  # max velocity impulse (m/s) at curriculum 0 and 1
+      # Pushes at zero command (the robustness protocol's condition) are this many times push_velocity, so a
+      # robot can learn to recover from stronger ones there than its gait is trained with.
+      still_push_scale=1.0,
       terrain_switch=0.5,  # curriculum level from which terrain=curriculum is rough
       friction=(0.3, 1.5),
       trunk_com_offset=0.05,  # m per axis

@@ -56,11 +56,15 @@ def push_steps(rng: jax.Array, cfg, ctrl_dt: float) -> jax.Array:
   return jax.random.randint(rng, (), lo, hi + 1)
 
 
-def push_velocity(rng: jax.Array, cfg, level: jax.Array) -> jax.Array:
-  """A sudden planar velocity impulse [3] (m/s) of random direction, magnitude up to the curriculum bound."""
+def push_velocity(rng: jax.Array, cfg, level: jax.Array, still: jax.Array) -> jax.Array:
+  """A sudden planar velocity impulse [3] (m/s) of random direction, magnitude up to the curriculum bound.
+
+  `still` (() bool, the command is zero) scales the bound by `cfg.still_push_scale`.
+  """
   key_dir, key_mag = jax.random.split(rng)
   angle = jax.random.uniform(key_dir, (), maxval=2 * jnp.pi)
-  magnitude = jax.random.uniform(key_mag, ()) * interpolate(cfg.push_velocity, level)
+  bound = interpolate(cfg.push_velocity, level) * jnp.where(still, cfg.still_push_scale, 1.0)
+  magnitude = jax.random.uniform(key_mag, ()) * bound
   return magnitude * jnp.array([jnp.cos(angle), jnp.sin(angle), 0.0])
 
 

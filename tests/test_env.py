@@ -158,6 +158,7 @@ def _config():
     (lambda c: c.env.update(dict(terrain="ice")), "env.terrain"),
     (lambda c: c.env.update(dict(ctrl_dt=0.015)), "ctrl_dt"),
     (lambda c: c.perturb.update(dict(force_warmup=1.5)), "force_warmup"),
+    (lambda c: c.perturb.update(dict(still_push_scale=-1.0)), "still_push_scale"),
     (lambda c: c.reward.update(dict(penalty_curriculum=(2.0, 0.25))), "penalty_curriculum"),
     (lambda c: c.reward.update(dict(stand_below=-0.1)), "stand_below"),
     (lambda c: c.reward.update(dict(stand_delay_s=-0.5)), "stand_delay_s"),
@@ -304,6 +305,24 @@ def test_a_push_stops_standing_for_stand_after_push_s(eval_fns, smoke_config, af
     stances.append(stance)
   # Unpaid on the push's step and the after_push_steps - 1 after it, then paid again.
   assert stances == [0.0] * after_push_steps + [1.0] * (len(stances) - after_push_steps)
+
+
+def test_pushes_at_zero_command_follow_still_push_scale(reset_fn, smoke_config):
+  """perturb.still_push_scale: a push kicks a robot commanded to stand that much harder than a walking one."""
+  c = copy.deepcopy(smoke_config)
+  c.perturb.update(dict(push_velocity=(0.5, 0.5), still_push_scale=3.0))
+  env = t1.T1Env(c.env, c.reward, c.perturb)
+  state = jax.tree.map(lambda x: x[0], reset_fn(jax.random.split(jax.random.PRNGKey(5), 1)))
+  info = state.info.replace(push_timer=jnp.asarray(1, jnp.int32))  # this step pushes
+  rngs = jax.random.split(jax.random.PRNGKey(6), 200)
+
+  def kick_speed(command):
+    push = jax.vmap(lambda k: env._apply_push(state.data, info.replace(command=command), k))  # pylint: disable=protected-access
+    return np.linalg.norm(np.asarray(push(rngs).qvel[:, 0:2] - state.data.qvel[0:2]), axis=1)
+
+  walking, still = kick_speed(jnp.array([0.5, 0.0, 0.0])), kick_speed(jnp.zeros(3))
+  assert walking.max() <= 0.5 + 1e-5 and still.max() <= 1.5 + 1e-5
+  np.testing.assert_allclose(still, 3.0 * walking, rtol=1e-4)  # the same draws, scaled
 
 
 def test_env_keeps_its_own_copy_of_the_config():

@@ -59,3 +59,15 @@ def test_force_warmup_scales_the_bounds_up_from_zero(smoke_config, level, scale)
   warmed = sample(cfg)
   np.testing.assert_allclose(warmed.force, scale * np.asarray(plain.force), rtol=1e-5, atol=1e-5)
   np.testing.assert_allclose(warmed.torque, scale * np.asarray(plain.torque), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("still,bound", [(False, 0.6), (True, 1.5)])
+def test_pushes_at_zero_command_scale_by_still_push_scale(smoke_config, still, bound):
+  cfg = smoke_config.perturb.copy_and_resolve_references()
+  cfg.push_velocity, cfg.still_push_scale = (0.0, 0.6), 2.5
+  sample = jax.vmap(lambda k: perturbations.push_velocity(k, cfg, jnp.asarray(1.0), jnp.asarray(still)))
+  kick = np.asarray(sample(jax.random.split(jax.random.PRNGKey(4), N)))
+  speed = np.linalg.norm(kick, axis=1)
+  assert np.all(kick[:, 2] == 0) and speed.max() <= bound + 1e-5
+  np.testing.assert_allclose(speed.mean(), bound / 2, rtol=0.05)  # U(0, bound) in a uniform direction
+  np.testing.assert_allclose(kick[:, :2].mean(0), 0.0, atol=0.03 * bound)

@@ -308,7 +308,8 @@ class T1Env:
     if self.evaluation:
       return data
     push = self._pushed(info).astype(jnp.float32)
-    kick = perturbations.push_velocity(rng, self.perturb_cfg, info.curriculum) * push
+    still = jnp.all(info.command == 0)
+    kick = perturbations.push_velocity(rng, self.perturb_cfg, info.curriculum, still) * push
     return data.replace(qvel=data.qvel.at[0:3].add(kick))
 
   @staticmethod
@@ -519,6 +520,9 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
     raise ValueError(f"env.kp and env.kd need one gain per joint ({n}); got {len(env_cfg.kp)} and {len(env_cfg.kd)}")
   if perturb_cfg.force_curriculum_end <= 0:
     raise ValueError("perturb.force_curriculum_end must be > 0")
+  if perturb_cfg.still_push_scale < 0:
+    raise ValueError(f"perturb.still_push_scale must be >= 0 (1: pushes at zero command as strong as while walking), "
+                     f"got {perturb_cfg.still_push_scale}")
   if not 0 <= perturb_cfg.force_warmup <= 1:
     raise ValueError(f"perturb.force_warmup must be in [0, 1] (0: off), got {perturb_cfg.force_warmup}")
 
