@@ -1,9 +1,12 @@
-"""MORL, stage 3: the stage-2 policy trained on with a sharper tracking kernel (σ = 0.10).
+"""MORL, stage 3: the stage-2 policy trained on with a sharper tracking kernel (σ = 0.10) and pushes at zero
+command 2.5 times as strong as while walking.
 
-The main policy `policies/t1_morl.npz` is this run (docs/RESULTS.md, fifty-ninth session; shipped as
-`t1_morl_track.npz` until the sixtieth). It meets the tracking target that its seed misses (MJX: +0.81 m/s against
-20 N at w_c = 2, the seed +0.73), still complies from 12 N, and comes to rest within 1.12 s in all 24 release
-trials. Like its seed it steps in place at zero command rather than stand. Run it from the project root.
+The main policy `policies/t1_morl.npz` is this run (docs/RESULTS.md, seventieth session). Against 60–80 N pushes at
+zero command it is above the baseline for MORL-c, -m and -f at every force (GPU, 200 paired trials a cell), as was
+the same config with seed 1. It tracks +0.76 m/s against 20 N at w_c = 2 (MJX), 0.04 short of the target; the same
+stage with pushes as strong at zero command as while walking, `configs/t1_tracker.py`, tracks +0.81 and is below
+the baseline against those pushes. It complies from 10 N and comes to rest within 1.06 s in all 24 release trials.
+Like its seed it steps in place at zero command rather than stand. Run it from the project root.
 """
 import ml_collections
 
@@ -25,4 +28,8 @@ def get_config() -> ml_collections.ConfigDict:
   # Zero commands half the time: with 0.1 (72.9 M env steps), 0.3 and 0.5, 22, 23 and 24 of the 24 release trials came
   # to rest within 1.5 s, tracking +0.79, +0.81 and +0.81 m/s against 20 N at w_c = 2 (fifty-ninth session).
   c.env.still_probability = 0.5
+  # Up to 1.5 m/s where the command is zero, 0.6 while walking: the robustness test pushes a robot commanded to stand.
+  # 1.5 m/s everywhere, in t1_stand's recipe, took tracking to +0.37 m/s; 2.0 here was level with the baseline for
+  # MORL-c and -f at 80 N (seventieth session).
+  c.perturb.still_push_scale = 2.5
   return c

@@ -1,0 +1,16 @@
+"""MORL, stage 3 with pushes as strong at zero command as while walking: the best tracker.
+
+`policies/t1_morl_tracker.npz` is this run (docs/RESULTS.md, fifty-ninth session; the main policy `t1_morl.npz` from
+the sixtieth session to the seventieth). It meets the tracking target (MJX: +0.81 m/s against 20 N at w_c = 2, the
+main policy +0.76) and is below the baseline against 60–80 N pushes at zero command (MORL-f 65 / 29 / 6 %, the
+baseline 94 / 56 / 25 %). Run it from the project root.
+"""
+import ml_collections
+
+from configs import t1_track
+
+
+def get_config() -> ml_collections.ConfigDict:
+  c = t1_track.get_config()
+  c.perturb.still_push_scale = 1.0
+  return c
