@@ -2,8 +2,8 @@
 
 `policies/t1_morl_tracker.npz` is this run (docs/RESULTS.md, fifty-ninth session; the main policy `t1_morl.npz` from
 the sixtieth session to the seventieth). It meets the tracking target (MJX: +0.81 m/s against 20 N at w_c = 2, the
-main policy +0.76) and is below the baseline against 60–80 N pushes at zero command (MORL-f 65 / 29 / 6 %, the
-baseline 94 / 56 / 25 %). Run it from the project root.
+main policy +0.76) and is below its baseline, trained alike (`configs/t1_baseline_tracker.py`), against 60–80 N
+pushes at zero command (MORL-f 65 / 29 / 6 %, the baseline 94 / 56 / 25 %). Run it from the project root.
 """
 import ml_collections
 
