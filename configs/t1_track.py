@@ -4,11 +4,11 @@ command 2.5 times as strong as while walking.
 The main policy `policies/t1_morl.npz` is this run (docs/RESULTS.md, seventieth session). Against 60–80 N pushes at
 zero command it is above the baseline trained with even pushes (`policies/t1_baseline_tracker.npz`) for MORL-c, -m
 and -f at every force (GPU, 200 paired trials a cell), as was the same config with seed 1, and below the baseline
-trained with this stage (`policies/t1_baseline.npz`) at 70 and 80 N (seventy-first session). It tracks +0.76 m/s
-against 20 N at w_c = 2 (MJX), 0.04 short of the target; the same stage with pushes as strong at zero command as
-while walking, `configs/t1_tracker.py`, tracks +0.81 and is below its baseline trained alike against those pushes.
-It complies from 10 N and comes to rest within 1.06 s in all 24 release trials. Like its seed it steps in place at
-zero command rather than stand. Run it from the project root.
+trained with this stage (`policies/t1_baseline.npz`): MORL-c and -f at 70 and 80 N, MORL-m at 80 N (seventy-first
+session). It tracks +0.76 m/s against 20 N at w_c = 2 (MJX), 0.04 short of the target; the same stage with pushes
+as strong at zero command as while walking, `configs/t1_tracker.py`, tracks +0.81 and is below its baseline trained
+alike against those pushes. It complies from 10 N and comes to rest within 1.06 s in all 24 release trials. Like its
+seed it steps in place at zero command rather than stand. Run it from the project root.
 """
 import ml_collections
 
