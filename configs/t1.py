@@ -21,6 +21,9 @@ def get_config() -> ml_collections.ConfigDict:
   c.env = ml_collections.ConfigDict(dict(
       mode="morl",  # morl | fixed | baseline | sorl (see mjx_morl/preferences.py)
       fixed_preference=(1.0, 1.0, 1.0),  # used by mode=fixed: (w_c, w_f, w_r)
+      # mode=morl: w_c at 0 or 2 and w_r at 1, each with this probability (the evaluated settings lie there, on
+      # the edges of the paper's distribution). 0: the paper's distribution.
+      preference_edge_probability=0.0,
       # flat | rough | curriculum (the paper: flat, then rough from perturb.terrain_switch on; the scene then
       # holds both grounds, and the heightfield collision costs every step)
       terrain="flat",

@@ -19,6 +19,26 @@ def test_morl_preferences_follow_the_paper():
   np.testing.assert_allclose(w[:, 0].std(), 2 / np.sqrt(12), atol=0.03)  # uniform on [0, 2]
 
 
+def test_edge_probability_puts_mass_on_the_evaluated_settings():
+  p = 0.3
+  w = jax.vmap(lambda k: preferences.sample(k, "morl", (1, 1, 1), p))(jax.random.split(jax.random.PRNGKey(0), N))
+  w = np.asarray(w)
+  at_end = (w[:, 0] == 0) | (w[:, 0] == 2)
+  np.testing.assert_allclose(at_end.mean(), p, atol=0.03)
+  np.testing.assert_allclose((w[at_end, 0] == 2).mean(), 0.5, atol=0.05)  # both ends alike
+  np.testing.assert_allclose((w[:, 2] == 1).mean(), p, atol=0.03)
+  np.testing.assert_allclose(w[:, 0] + w[:, 1], 2.0, atol=1e-6)
+  assert w[:, 0].min() >= 0 and w[:, 0].max() <= 2 and w[:, 2].min() >= 1 and w[:, 2].max() <= 2
+  # The rest keeps the paper's uniform draws, and p = 0 draws exactly as before the option existed.
+  np.testing.assert_allclose(w[~at_end, 0].mean(), 1.0, atol=0.06)
+  key = jax.random.PRNGKey(3)
+  key_c, key_r = jax.random.split(key)
+  w_c, w_r = 2 * jax.random.uniform(key_c), 1 + jax.random.uniform(key_r)
+  np.testing.assert_allclose(preferences.sample(key, "morl", (1, 1, 1), 0.0), [w_c, 2 - w_c, w_r], rtol=1e-6)
+  with pytest.raises(ValueError, match="preference_edge_probability"):
+    preferences.check_mode("morl", (1, 1, 1), 1.5)
+
+
 @pytest.mark.parametrize("mode,expected", [("baseline", (2, 0, 1)), ("sorl", (1, 1, 1)), ("fixed", (0.5, 1.5, 1.0))])
 def test_constant_modes(mode, expected):
   w = preferences.sample(jax.random.PRNGKey(1), mode, (0.5, 1.5, 1.0))

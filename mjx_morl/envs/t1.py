@@ -150,7 +150,8 @@ class T1Env:
     feet_pos = data.xpos[self._feet]
     info = EnvInfo(
         rng=keys["next"], step=jnp.zeros((), jnp.int32), curriculum=curriculum,
-        preference=preferences.sample(keys["pref"], self.cfg.mode, self.cfg.fixed_preference),
+        preference=preferences.sample(keys["pref"], self.cfg.mode, self.cfg.fixed_preference,
+                                      self.cfg.preference_edge_probability),
         command=command, command_timer=command_timer, gait_frequency=gait_frequency,
         gait_phase=jnp.zeros(()),
         wrench=self._initial_wrench(keys["wrench"], curriculum),
@@ -479,7 +480,7 @@ def _heightfield(m: mujoco.MjModel):
 
 
 def _check(env_cfg, reward_cfg, perturb_cfg):
-  preferences.check_mode(env_cfg.mode, env_cfg.fixed_preference)
+  preferences.check_mode(env_cfg.mode, env_cfg.fixed_preference, env_cfg.preference_edge_probability)
   if reward_cfg.tracking_sigma <= 0:
     raise ValueError(f"reward.tracking_sigma must be > 0, got {reward_cfg.tracking_sigma}")
   start, end = reward_cfg.penalty_curriculum
