@@ -138,8 +138,8 @@ class Evaluator:
     e = self.env
     self.nets = networks.make_networks(c.network, e.observation_size, e.action_size, e.num_objectives)
     # Policies not trained over preferences only know their own.
-    self.fixed_preference = (None if c.env.mode == "morl" else np.asarray(
-        preferences.sample(jax.random.PRNGKey(0), c.env.mode, c.env.fixed_preference)))
+    trained = preferences.constant(c.env.mode, c.env.fixed_preference)
+    self.fixed_preference = None if trained is None else np.asarray(trained, np.float32)
     self._rollout_jit = jax.jit(self._rollout)
 
   def preferences(self, sweep) -> np.ndarray:
