@@ -59,6 +59,10 @@ def get_config() -> ml_collections.ConfigDict:
       # Clip the scalar PPO reward dt * w . r at 0 (Booster Gym's only_positive_rewards): falling then never pays.
       # Needs the scalar critic (a clipped sum is no sum of per-objective values).
       only_positive=True,
+      # Leave that clip off at steps under a zero command, where the robustness test pushes: unclipped everywhere,
+      # stage 3 survived 80 N pushes far more often but tracked +0.22 m/s against 20 N (docs/RESULTS.md,
+      # seventy-fourth and seventy-seventh sessions). Needs only_positive=True.
+      signed_when_still=False,
       # The penalties of r_r (negative scales) are scaled by `start` at curriculum 0, growing to full at `end`
       # (a curriculum level). While the robot still falls, the full penalties (~-6 per step) make 98 % of the
       # scalar rewards negative, so only_positive zeroes nearly all of them and nothing is learnt (see

@@ -102,6 +102,9 @@ def validate(cfg: ml_collections.ConfigDict, num_devices: int) -> None:
   if cfg.reward.only_positive and cfg.network.vector_critic:
     errors.append("reward.only_positive clips the scalar reward, which the vector critic never forms: set "
                   "--config.reward.only_positive=False with --config.network.vector_critic=True")
+  if cfg.reward.signed_when_still and not cfg.reward.only_positive:
+    errors.append("reward.signed_when_still leaves the only_positive clip off at zero command, but the clip is off "
+                  "everywhere: set --config.reward.only_positive=True or --config.reward.signed_when_still=False")
   if cfg.num_timesteps < 1:
     errors.append(f"num_timesteps must be >= 1, got {cfg.num_timesteps}")
   if cfg.run.stop_at_env_steps < 0:

@@ -203,7 +203,8 @@ def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh |
   next_lr = ((lambda lr, kl: adaptive_kl_learning_rate(lr, kl, p.desired_kl)) if p.lr_schedule == "adaptive_kl"
              else (lambda lr, kl: lr))
   targets = (_vector_targets if config.network.vector_critic
-             else functools.partial(_scalar_targets, only_positive=config.reward.only_positive))
+             else functools.partial(_scalar_targets, only_positive=config.reward.only_positive,
+                                    signed_when_still=config.reward.signed_when_still))
 
   def init(rng):
     k_params, k_env, k_state = jax.random.split(rng, 3)
@@ -286,9 +287,12 @@ def unroll(env: t1.T1Env, nets: networks.Networks, params: networks.PolicyParams
   return jax.lax.scan(one_step, env_state, jax.random.split(key, unroll_length))
 
 
-def _scalar_targets(data: Transition, dt: float, only_positive: bool):
-  """PPO reward dt * w . r (clipped at 0 if `only_positive`) as a [T, B, 1] target of the single value head."""
-  reward = rewards.ppo_reward(data.reward, data.preference, dt, only_positive)
+def _scalar_targets(data: Transition, dt: float, only_positive: bool, signed_when_still: bool):
+  """PPO reward dt * w . r as a [T, B, 1] target of the single value head: clipped at 0 if `only_positive`,
+  except at steps taken under a zero command if `signed_when_still`."""
+  still = jnp.all(data.obs["actor"][..., t1.ACTOR_SLICES["command"]] == 0, axis=-1)
+  clip = jnp.logical_and(only_positive, ~(still & signed_when_still))
+  reward = rewards.ppo_reward(data.reward, data.preference, dt, clip)
   return reward[..., None], lambda advantage: advantage[..., 0]
 
 

@@ -45,12 +45,12 @@ def scalarize(reward: jax.Array, preference: jax.Array, dt: float) -> jax.Array:
   return dt * jnp.sum(reward * preference, axis=-1)
 
 
-def ppo_reward(reward: jax.Array, preference: jax.Array, dt: float, only_positive: bool) -> jax.Array:
-  """The scalar PPO reward: `scalarize`, clipped at 0 when `only_positive` (Booster Gym's
-  `only_positive_rewards`). Unclipped, a falling robot's penalties (r_r of about -6.6 /s) outweigh its task
-  rewards, so ending an episode early would pay."""
+def ppo_reward(reward: jax.Array, preference: jax.Array, dt: float, clip) -> jax.Array:
+  """The scalar PPO reward: `scalarize`, clipped at 0 where `clip` (a bool, or a boolean mask of the total's
+  shape) holds, as Booster Gym's `only_positive_rewards`. Unclipped, a falling robot's penalties (r_r of about
+  -6.6 /s) outweigh its task rewards, so ending an episode early would pay."""
   total = scalarize(reward, preference, dt)
-  return jnp.maximum(total, 0.0) if only_positive else total
+  return jnp.where(clip, jnp.maximum(total, 0.0), total)
 
 
 # Regularization terms. `s` is a mapping of per-step quantities built by the env (see envs/t1.py `_reward_inputs`).

@@ -36,6 +36,7 @@ def test_unknown_override_key_names_the_valid_keys():
     (dict(num_envs=4, ppo=dict(unroll_length=2, num_minibatches=4)), 4, "split evenly over 4 devices"),
     (dict(ppo=dict(lr_schedule="cosine")), 1, "lr_schedule"),
     (dict(network=dict(vector_critic=True)), 1, "only_positive=False"),
+    (dict(reward=dict(only_positive=False, signed_when_still=True)), 1, "signed_when_still"),
     (dict(run=dict(stop_at_env_steps=-1)), 1, "stop_at_env_steps must be >= 0"),
 ])
 def test_sizes_that_do_not_divide_say_what_to_change(changes, devices, expected):

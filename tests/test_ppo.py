@@ -54,6 +54,21 @@ def test_gae_vector_matches_numpy_and_scalarizes_linearly():
   np.testing.assert_allclose(scalar, (w * np.asarray(adv)).sum(-1), atol=1e-5)
 
 
+def test_signed_when_still_clips_only_steps_under_a_command():
+  T, B = 3, 2
+  actor = np.zeros((T, B, t1.ACTOR_SIZE), np.float32)
+  actor[:, 1, t1.ACTOR_SLICES["command"]] = [0.5, 0.0, 0.0]  # env 1 walks, env 0 is told to stand
+  reward = jnp.broadcast_to(jnp.array([0.1, 0.1, -1.0]), (T, B, 3))  # dt * w . r = -0.016 per step
+  data = ppo.Transition(obs={"actor": jnp.asarray(actor)}, action=None, log_prob=None, value=None, next_value=None,
+                        reward=reward, preference=jnp.ones((T, B, 3)), done=None, truncation=None, metrics={})
+  total = -0.8 * 0.02
+  for signed_when_still, expected in ((True, [total, 0.0]), (False, [0.0, 0.0])):
+    target, _ = ppo._scalar_targets(data, 0.02, only_positive=True, signed_when_still=signed_when_still)
+    np.testing.assert_allclose(target[..., 0], np.broadcast_to(expected, (T, B)), atol=1e-7)
+  target, _ = ppo._scalar_targets(data, 0.02, only_positive=False, signed_when_still=False)
+  np.testing.assert_allclose(target[..., 0], total, atol=1e-7)
+
+
 def test_adaptive_kl_rule():
   lr = jnp.float32(1e-3)
   assert float(ppo.adaptive_kl_learning_rate(lr, 0.05, 0.01)) == pytest.approx(1e-3 / 1.5)

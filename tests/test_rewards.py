@@ -34,8 +34,9 @@ def test_scalarize_is_dt_times_weighted_sum():
 def test_ppo_reward_clips_only_when_asked():
   r = jnp.array([[1.0, 0.5, -2.0], [0.0, 1.0, 3.0]])
   w = jnp.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
-  np.testing.assert_allclose(rewards.ppo_reward(r, w, 0.02, only_positive=False), [-0.01, 0.08], atol=1e-7)
-  np.testing.assert_allclose(rewards.ppo_reward(r, w, 0.02, only_positive=True), [0.0, 0.08], atol=1e-7)
+  np.testing.assert_allclose(rewards.ppo_reward(r, w, 0.02, clip=False), [-0.01, 0.08], atol=1e-7)
+  np.testing.assert_allclose(rewards.ppo_reward(r, w, 0.02, clip=True), [0.0, 0.08], atol=1e-7)
+  np.testing.assert_allclose(rewards.ppo_reward(-r, w, 0.02, clip=jnp.array([True, False])), [0.01, -0.08], atol=1e-7)
 
 
 def test_unknown_reward_term_is_named():
