@@ -290,8 +290,9 @@ def unroll(env: t1.T1Env, nets: networks.Networks, params: networks.PolicyParams
 def _scalar_targets(data: Transition, dt: float, only_positive: bool, signed_when_still: bool):
   """PPO reward dt * w . r as a [T, B, 1] target of the single value head: clipped at 0 if `only_positive`,
   except at steps taken under a zero command if `signed_when_still`."""
-  still = jnp.all(data.obs["actor"][..., t1.ACTOR_SLICES["command"]] == 0, axis=-1)
-  clip = jnp.logical_and(only_positive, ~(still & signed_when_still))
+  clip = only_positive
+  if only_positive and signed_when_still:
+    clip = jnp.any(data.obs["actor"][..., t1.ACTOR_SLICES["command"]] != 0, axis=-1)
   reward = rewards.ppo_reward(data.reward, data.preference, dt, clip)
   return reward[..., None], lambda advantage: advantage[..., 0]
 
