@@ -3,6 +3,7 @@
 A config file is a Python module with `get_config() -> ConfigDict` (see configs/). Configs are locked after
 loading, so a misspelt key is an error rather than a silently ignored setting.
 """
+import ast
 import importlib.util
 import json
 import math
@@ -73,6 +74,34 @@ def check_override_keys(cfg: ml_collections.ConfigDict, argv) -> None:
                          f"Valid keys of {section}: {', '.join(valid)}. An override cannot add a key; a config file "
                          f"can.")
       node, path = node[key], path + [key]
+
+
+def apply_overrides(cfg: ml_collections.ConfigDict, argv) -> ml_collections.ConfigDict:
+  """A copy of `cfg` with each `--config.a.b=value` of `argv` set, for commands that load several config files.
+
+  Values are Python literals (`8192`, `0.1`, `True`, `(1.5, 1.5)`) or else strings, as `config_flags` reads them.
+  Raises ValueError for an argument that is no override, an unknown key or a value of the wrong type.
+  """
+  cfg = cfg.copy_and_resolve_references()
+  check_override_keys(cfg, argv)
+  for arg in argv:
+    match = _OVERRIDE.match(arg)
+    if match is None or not match.group(2):
+      raise ValueError(f"{arg!r} is not a config override: write it as --config.<key>=<value>")
+    text = arg.split("=", 1)[1]
+    try:
+      value = _tuples(ast.literal_eval(text))
+    except (ValueError, SyntaxError):
+      value = text
+    *parents, field = match.group(1).split(".")
+    node = cfg
+    for key in parents:
+      node = node[key]
+    try:
+      node[field] = value
+    except TypeError as e:
+      raise ValueError(f"{arg}: {e}") from None
+  return cfg
 
 
 def validate(cfg: ml_collections.ConfigDict, num_devices: int) -> None:

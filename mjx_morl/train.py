@@ -39,6 +39,7 @@ class Setup(NamedTuple):
   call: Callable  # TrainState -> (TrainState, metrics [steps_per_call]), state donated
   sharding: ppo.TrainState
   template: ppo.TrainState  # abstract shapes of the state
+  statistics_rollout: Callable | None = None  # a warm start's rollout (warm_start.statistics_rollout)
 
 
 def setup(cfg, mesh=None) -> Setup:
@@ -48,12 +49,15 @@ def setup(cfg, mesh=None) -> Setup:
   init_fn, train_step = ppo.make_train_step(cfg, env, nets, mesh)
   template = jax.eval_shape(init_fn, jax.random.PRNGKey(0))
   sharding = ppo.state_sharding(template, mesh)
-  return Setup(env, nets, init_fn, ppo.jit_steps(train_step, sharding, cfg.run.steps_per_call), sharding, template)
+  return Setup(env, nets, init_fn, ppo.jit_steps(train_step, sharding, cfg.run.steps_per_call), sharding, template,
+               warm_start.statistics_rollout(cfg, env, nets))
 
 
-def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None = None, log=print):
+def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None = None, log=print,
+        compiled: futures.Future | None = None):
   """Trains until `num_timesteps` (or `max_calls` calls), resuming from WORKDIR's latest checkpoint.
 
+  `compiled` is `compile_ahead(built)` started earlier (mjx_morl.pipeline); without it a new run starts its own.
   Returns the final TrainState. Raises ValueError for a bad or incompatible config, Diverged on a NaN loss.
   """
   workdir = os.path.abspath(workdir)
@@ -68,12 +72,12 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
       log(f"run.init_policy is not used: resuming checkpoint {resume_step} of {workdir}")
   init = warm_start.load(cfg) if cfg.run.init_policy and saved_cfg is None else None
   built = setup(cfg) if built is None else built
-  compiled = None  # a resumed run compiles at its first call, so that a bad checkpoint's error exits at once
+  # Without `compiled`, a resumed run compiles at its first call, so that a bad checkpoint's error exits at once.
   if saved_cfg is None:
-    compiled = _compile_ahead(built)
+    compiled = compile_ahead(built) if compiled is None else compiled
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
     if init is not None:
-      state = warm_start.seed(cfg, built.env, built.nets, built.sharding, state, init)
+      state = warm_start.seed(cfg, built.statistics_rollout, built.sharding, state, init)
       noise = (f"exploration noise (mean std {float(np.mean(init.exploration_std)):.3f})"
                if init.exploration_std is not None else f"a fresh exploration noise "
                f"(network.init_noise_std={cfg.network.init_noise_std}: the export holds none)")
@@ -96,21 +100,28 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
   return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled)
 
 
-def _compile_ahead(built: Setup) -> futures.Future | None:
+def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Future | None:
   """The train call compiled on a thread, so that the state's init and a warm start's rollout run meanwhile: XLA
-  releases the GIL while it compiles. None for a call that is not jitted (tests wrap it).
+  releases the GIL while it compiles. With `before_training`, the init and the rollout are compiled after it on
+  the same thread, for a stage that starts once an earlier one has trained (mjx_morl.pipeline). None for a call
+  that is not jitted (tests wrap it).
 
   An executor's thread, not a daemon one: Python aborts a daemon still inside XLA when it exits, while an
   executor's threads are joined first, so an exit meanwhile (Ctrl-C, an error) waits for the compile instead.
   """
   if not hasattr(built.call, "lower"):
     return None
-  # Lowered for the placed state the call will get: jit's cache misses an abstract state without shardings.
-  state = jax.tree.map(lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type),
-                       built.template, built.sharding)
+  # Lowered for the placed arguments the calls will get: jit's cache misses an abstract one without shardings.
+  placed = lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type)
+  jobs = [lambda: built.call.lower(jax.tree.map(placed, built.template, built.sharding)).compile()]
+  if before_training:
+    jobs.append(lambda: built.init_fn.lower(jax.random.PRNGKey(0)).compile())
+    if built.statistics_rollout is not None:
+      args = warm_start.statistics_rollout_args(built.template, built.sharding)
+      jobs.append(lambda: built.statistics_rollout.lower(*args).compile())
   pool = futures.ThreadPoolExecutor(max_workers=1)
-  compiled = pool.submit(lambda: built.call.lower(state).compile())
-  pool.shutdown(wait=False)  # the thread ends with the compile; an error in it is raised by compiled.result()
+  compiled = pool.submit(lambda: [job() for job in jobs])
+  pool.shutdown(wait=False)  # the thread ends with the compiles; an error in one is raised by compiled.result()
   return compiled
 
 

@@ -11,7 +11,7 @@ the inputs the actor was trained on. So the privileged statistics are estimated 
 policy at the final curriculum level. Every statistic then counts as `num_timesteps` samples: the run's own
 data moves them as slowly as it would late in a run that long.
 """
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -59,11 +59,15 @@ def load(cfg) -> Init:
   return Init(arrays, std)
 
 
-def seed(cfg, env: t1.T1Env, nets: networks.Networks, sharding: ppo.TrainState, state: ppo.TrainState,
-         init: Init) -> ppo.TrainState:
-  """`state` (a fresh run's) with the exported encoder, actor, normalizer and noise, placed like `sharding`."""
+def seed(cfg, rollout: Callable, sharding: ppo.TrainState, state: ppo.TrainState, init: Init) -> ppo.TrainState:
+  """`state` (a fresh run's) with the exported encoder, actor, normalizer and noise, placed like `sharding`.
+
+  `rollout` is `statistics_rollout(cfg, env, nets)`.
+  """
   params = export.with_exported(state.params, init.arrays).replace(log_std=initial_log_std(init, state.params.log_std))
-  privileged = np.asarray(_privileged_rollout(cfg, env, nets, params, jax.random.fold_in(state.rng, 1)))
+  # Placed as `statistics_rollout_args` describes them, so that a rollout compiled ahead for those is the one used.
+  params = jax.device_put(params, sharding.params)
+  privileged = np.asarray(rollout(params, jax.device_put(jax.random.fold_in(state.rng, 1), sharding.rng)))
   mean = {**params.normalizer.mean, "privileged": jnp.asarray(privileged.mean(axis=0), jnp.float32)}
   std = {**params.normalizer.std,
          "privileged": jnp.asarray(np.maximum(privileged.std(axis=0), ppo.NORMALIZER_STD_MIN), jnp.float32)}
@@ -83,12 +87,19 @@ def initial_log_std(init: Init, fresh: jax.Array) -> jax.Array:
   return fresh if init.exploration_std is None else jnp.log(jnp.asarray(init.exploration_std, fresh.dtype))
 
 
-def _privileged_rollout(cfg, env, nets, params, key) -> jax.Array:
-  """[steps * num_envs, 14] privileged observations of `params`' policy, from fresh episodes at level 1."""
+def statistics_rollout(cfg, env: t1.T1Env, nets: networks.Networks) -> Callable:
+  """Jitted (params, key) -> [steps * num_envs, 14] privileged observations of `params`' policy, from fresh
+  episodes at level 1."""
   @jax.jit
   def rollout(params, key):
     k_reset, k_unroll = jax.random.split(key)
     env_state = jax.vmap(env.reset)(jax.random.split(k_reset, cfg.num_envs), jnp.ones(cfg.num_envs))
     _, data = ppo.unroll(env, nets, params, env_state, k_unroll, STATISTICS_STEPS)
     return data.obs["privileged"].reshape(-1, t1.PRIVILEGED_SIZE)
-  return rollout(params, key)
+  return rollout
+
+
+def statistics_rollout_args(template: ppo.TrainState, sharding: ppo.TrainState) -> tuple:
+  """The abstract (params, key) that `seed` passes to the rollout, for compiling it ahead."""
+  placed = lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type)
+  return jax.tree.map(placed, template.params, sharding.params), placed(template.rng, sharding.rng)

@@ -312,8 +312,8 @@ def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
   make_call = lambda: ppo.jit_steps(lambda s: (jnp.cos(s) * 2.0, {"sum": s.sum()}), sharding, 3)
   template = jax.ShapeDtypeStruct((16,), jnp.float32)
   built = train.Setup(None, None, None, make_call(), sharding, template)
-  assert train._compile_ahead(built._replace(call=lambda s: built.call(s))) is None  # wrapped: nothing ahead
-  train._compile_ahead(built).result()
+  assert train.compile_ahead(built._replace(call=lambda s: built.call(s))) is None  # wrapped: nothing ahead
+  train.compile_ahead(built).result()
 
   def compiles_of(call):
     state = jax.block_until_ready(jax.device_put(jnp.ones(16, jnp.float32), sharding))
@@ -332,7 +332,7 @@ def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
   def failing(s):
     raise ValueError("does not lower")
   with pytest.raises(ValueError, match="does not lower"):
-    train._compile_ahead(built._replace(call=ppo.jit_steps(failing, sharding, 1))).result()
+    train.compile_ahead(built._replace(call=ppo.jit_steps(failing, sharding, 1))).result()
 
 
 def test_an_exit_while_the_train_call_compiles_ahead_is_clean():
@@ -347,7 +347,7 @@ def test_an_exit_while_the_train_call_compiles_ahead_is_clean():
       "  return s, {}\n"
       "sharding = jax.sharding.NamedSharding(ppo.make_mesh(), jax.sharding.PartitionSpec())\n"
       "call = ppo.jit_steps(slow, sharding, 1)\n"
-      "compiled = train._compile_ahead(train.Setup(None, None, None, call, sharding,\n"
+      "compiled = train.compile_ahead(train.Setup(None, None, None, call, sharding,\n"
       "                                            jax.ShapeDtypeStruct((64, 64), jnp.float32)))\n"
       "time.sleep(1.5)\n"  # past tracing (which holds Python's lock), into XLA's compile
       "sys.exit(f'FATAL: early error (compile done: {compiled.done()})')\n")

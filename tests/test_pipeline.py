@@ -1,0 +1,127 @@
+"""The stage pipeline: stages in order, each seeded by the export before, compiled ahead, resumed, refused."""
+import json
+import os
+import shutil
+import threading
+
+import jax
+import numpy as np
+import pytest
+
+from mjx_morl import config as config_lib
+from mjx_morl import inference, pipeline
+from configs import smoke
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SMOKE = os.path.join(ROOT, "configs", "smoke.py")
+
+
+def _meta(path):
+  return inference.load_arrays(path)[1]
+
+
+@pytest.fixture(scope="module")
+def sharper(tmp_path_factory):
+  """A second stage as configs/t1_finetune.py is to configs/t1.py: another tracking kernel."""
+  path = tmp_path_factory.mktemp("configs") / "sharper.py"
+  path.write_text("from configs import smoke\n\n\ndef get_config():\n  c = smoke.get_config()\n"
+                  "  c.reward.tracking_sigma = 0.15\n  return c\n")
+  return str(path)
+
+
+@pytest.fixture(scope="module")
+def two_stages(sharper, tmp_path_factory):
+  workdir = str(tmp_path_factory.mktemp("pipeline"))
+  messages, compiles = [], []
+
+  def listener(event, duration, fun_name=None, **_):
+    if "backend_compile" in event:
+      compiles.append((threading.current_thread() is threading.main_thread(), fun_name))
+  jax.monitoring.register_event_duration_secs_listener(listener)
+  try:
+    policy = pipeline.run([SMOKE, sharper], ["--config.seed=3"], workdir, log=messages.append)
+  finally:
+    jax.monitoring.unregister_event_duration_listener(listener)
+  return workdir, policy, messages, compiles
+
+
+def test_stages_train_in_order_each_seeded_by_the_export_before(two_stages, sharper):
+  workdir, policy, messages, _ = two_stages
+  first, second = os.path.join(workdir, "1_smoke.npz"), os.path.join(workdir, "2_sharper.npz")
+  assert policy == second
+  a, b = _meta(first)["config"], _meta(second)["config"]
+  assert a["seed"] == b["seed"] == 3  # the override reaches every stage
+  assert (a["reward"]["tracking_sigma"], b["reward"]["tracking_sigma"]) == (0.25, 0.15)
+  assert a["run"]["init_policy"] == "" and b["run"]["init_policy"] == first
+  assert any(m.startswith("seeded the encoder") and m.endswith(f"from {first}") for m in messages)
+  sizes = config_lib.derived_sizes(smoke.get_config(), jax.device_count())
+  for name in ("1_smoke", "2_sharper"):
+    with open(os.path.join(workdir, name, "metrics.jsonl")) as f:
+      assert len(f.readlines()) == sizes.num_train_steps
+  # The second stage trained on from the first: its actor moved off the seed's.
+  seed_actor, trained_actor = inference.load_arrays(first)[0], inference.load_arrays(second)[0]
+  assert np.max(np.abs(seed_actor["actor/hidden_0/kernel"] - trained_actor["actor/hidden_0/kernel"])) > 0
+  with open(os.path.join(workdir, pipeline.TIMING)) as f:
+    timing = json.load(f)
+  stages = timing["stages"]
+  assert [stages[n]["done"] for n in ("1_smoke", "2_sharper")] == [True, True]
+  assert all(s["seconds"] > 0 and s["env_steps"] == sizes.num_train_steps * sizes.env_steps_per_train_step
+             for s in stages.values())
+  assert timing["time_to_policy_s"] == pytest.approx(sum(s["seconds"] for s in stages.values()), abs=0.11)
+  assert timing["invocations"][0]["seconds"] == pytest.approx(timing["time_to_policy_s"], abs=0.11)
+
+
+def test_the_later_stage_compiled_ahead_on_a_thread(two_stages):
+  compiles = two_stages[3]
+  on_main = [name for main, name in compiles if main]
+  # Only the first stage's init compiles on the main thread: every train call and the warm start's rollout were
+  # compiled on threads, the second stage's while the first trained.
+  assert "jit(many)" not in on_main and "jit(rollout)" not in on_main, compiles
+  assert on_main.count("jit(init)") <= 1, compiles
+
+
+def test_a_rerun_skips_trained_stages_and_other_settings_are_refused(two_stages, sharper):
+  workdir, policy, _, _ = two_stages
+  mtime = os.path.getmtime(policy)
+  messages = []
+  assert pipeline.run([SMOKE, sharper], ["--config.seed=3"], workdir, log=messages.append) == policy
+  assert sum("trained" in m for m in messages) == 2 and not any("training in" in m for m in messages)
+  with open(os.path.join(workdir, pipeline.TIMING)) as f:
+    timing = json.load(f)
+  assert len(timing["invocations"]) == 2 and timing["invocations"][1]["seconds"] == 0.0
+  with pytest.raises(ValueError, match=r"1_smoke.npz was trained with other settings.*differing keys: seed"):
+    pipeline.run([SMOKE, sharper], ["--config.seed=4"], workdir, log=messages.append)
+  assert os.path.getmtime(policy) == mtime
+
+
+def test_an_interrupted_stage_keeps_its_time_and_writes_no_export(two_stages, sharper, tmp_path, monkeypatch):
+  shutil.copy(os.path.join(two_stages[0], "1_smoke.npz"), tmp_path / "1_smoke.npz")  # stage 1 trained elsewhere
+
+  def interrupted(*args, **kwargs):
+    raise KeyboardInterrupt
+  monkeypatch.setattr(pipeline.train, "run", interrupted)
+  with pytest.raises(KeyboardInterrupt):
+    pipeline.run([SMOKE, sharper], ["--config.seed=3"], str(tmp_path), log=lambda _: None)
+  with open(tmp_path / pipeline.TIMING) as f:
+    stages = json.load(f)["stages"]
+  assert list(stages) == ["2_sharper"] and stages["2_sharper"]["done"] is False
+  assert stages["2_sharper"]["env_steps"] == 0 and stages["2_sharper"]["seconds"] > 0
+  assert not os.path.exists(tmp_path / "2_sharper.npz")
+
+
+@pytest.mark.parametrize("overrides, error", [
+    (["--config.ppo.nope=1"], r"Unknown config key 'ppo.nope'.*Valid keys of ppo: clipping_epsilon"),
+    (["--config.num_envs=many"], r"--config.num_envs=many: .*type"),
+    (["--config.num_envs"], r"'--config.num_envs' is not a config override"),
+    (["--seed=1"], r"'--seed=1' is not a config override"),
+    (["--config.ppo.num_minibatches=5"], r"must be divisible by ppo.num_minibatches \(5\)"),
+])
+def test_bad_overrides_are_refused_before_anything_runs(overrides, error, tmp_path):
+  with pytest.raises(ValueError, match=error):
+    pipeline.run([SMOKE], overrides, str(tmp_path / "w"))
+  assert not os.path.exists(tmp_path / "w")
+
+
+def test_cli_reports_a_bad_stage_list(tmp_path, capsys):
+  with pytest.raises(SystemExit, match=r"FATAL: No config file at 'missing.py'"):
+    pipeline.main([f"--workdir={tmp_path}", "--stages=missing.py", "--compilation_cache="])
