@@ -185,6 +185,13 @@ def state_sharding(state: TrainState, mesh: Mesh) -> TrainState:
   return sharding.replace(env_state=jax.tree.map(lambda _: batched, state.env_state))
 
 
+def placed_shapes(template, sharding):
+  """Abstract arrays of `template`'s shapes placed as `sharding`, to compile a call ahead: jit's cache misses an
+  abstract argument without its sharding."""
+  return jax.tree.map(lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type),
+                      template, sharding)
+
+
 def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh | None = None):
   """Returns (init_fn(rng) -> TrainState, train_step(TrainState) -> (TrainState, metrics)).
 

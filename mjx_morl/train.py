@@ -111,9 +111,7 @@ def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Fut
   """
   if not hasattr(built.call, "lower"):
     return None
-  # Lowered for the placed arguments the calls will get: jit's cache misses an abstract one without shardings.
-  placed = lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type)
-  jobs = [lambda: built.call.lower(jax.tree.map(placed, built.template, built.sharding)).compile()]
+  jobs = [lambda: built.call.lower(ppo.placed_shapes(built.template, built.sharding)).compile()]
   if before_training:
     jobs.append(lambda: built.init_fn.lower(jax.random.PRNGKey(0)).compile())
     if built.statistics_rollout is not None:

@@ -101,5 +101,4 @@ def statistics_rollout(cfg, env: t1.T1Env, nets: networks.Networks) -> Callable:
 
 def statistics_rollout_args(template: ppo.TrainState, sharding: ppo.TrainState) -> tuple:
   """The abstract (params, key) that `seed` passes to the rollout, for compiling it ahead."""
-  placed = lambda t, s: jax.ShapeDtypeStruct(t.shape, t.dtype, sharding=s, weak_type=t.weak_type)
-  return jax.tree.map(placed, template.params, sharding.params), placed(template.rng, sharding.rng)
+  return ppo.placed_shapes(template.params, sharding.params), ppo.placed_shapes(template.rng, sharding.rng)
