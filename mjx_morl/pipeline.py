@@ -108,7 +108,7 @@ def run(config_paths, overrides, workdir: str, *, log=print) -> str:
       steps = env_steps if done else _checkpointed_env_steps(stage.workdir)
       total = _record_stage(timing, invocation, stage, now - start, steps, done)
       start = now
-    log(f"stage {stage.index}/{len(stages)} done: {steps / 1e6:.1f} M env steps; exported {stage.export}")
+    log(f"stage {stage.index}/{len(stages)} done: {steps:,} env steps; exported {stage.export}")
   if pending:
     log(f"time to policy: {total:.0f} s of wall clock, compile included, over all invocations ({timing})")
   return stages[-1].export
