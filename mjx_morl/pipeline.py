@@ -23,7 +23,6 @@ from typing import NamedTuple
 import jax
 import ml_collections
 import tqdm
-from absl import logging
 
 from mjx_morl import checkpoint, export, inference, train
 from mjx_morl import config as config_lib
@@ -159,16 +158,13 @@ def main(argv=None):
                                    epilog="Any --config.<key>=<value> applies to every stage.")
   parser.add_argument("--workdir", required=True, help="directory of the stages' workdirs, exports and timing.json")
   parser.add_argument("--stages", default=",".join(DEFAULT_STAGES), help="comma-separated config files, in order")
-  parser.add_argument("--compilation_cache", default=os.path.expanduser("~/.cache/mjx_morl/xla"),
+  parser.add_argument("--compilation_cache", default=train.COMPILATION_CACHE,
                       help="persistent XLA compilation cache ('' = off)")
   args, overrides = parser.parse_known_args(sys.argv[1:] if argv is None else argv)
-  logging.set_verbosity(logging.WARNING)  # Orbax logs every file it writes at INFO
-  if args.compilation_cache:
-    jax.config.update("jax_compilation_cache_dir", args.compilation_cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+  train.configure_host(args.compilation_cache)
   try:
     policy = run([p for p in args.stages.split(",") if p], overrides, args.workdir, log=tqdm.tqdm.write)
-  except (ValueError, FileNotFoundError, checkpoint.CheckpointError, train.Diverged) as e:
+  except train.USER_ERRORS as e:
     sys.exit(f"FATAL: {e}")
   except KeyboardInterrupt:
     print("interrupted: rerun the same command to resume", file=sys.stderr)

@@ -31,6 +31,11 @@ class Diverged(RuntimeError):
   """A non-finite loss: the run stops and keeps the last good checkpoint."""
 
 
+# What a command reports as `FATAL: <message>` (a bad config, file or checkpoint, a NaN loss) instead of a traceback.
+USER_ERRORS = (ValueError, FileNotFoundError, checkpoint.CheckpointError, Diverged)
+COMPILATION_CACHE = os.path.expanduser("~/.cache/mjx_morl/xla")
+
+
 class Setup(NamedTuple):
   """What a run compiles once; `run` builds it, tests may build it once and pass it to several runs."""
   env: t1.T1Env
@@ -242,20 +247,25 @@ def _define_flags():
   flags.DEFINE_string("workdir", None, "Run directory: metrics.jsonl, tb/, checkpoints/.", required=True)
   flags.DEFINE_integer("max_calls", None, "Stop (with a checkpoint) after this many calls, as an interruption "
                        "would; rerun without it to continue.")
-  flags.DEFINE_string("compilation_cache", os.path.expanduser("~/.cache/mjx_morl/xla"),
+  flags.DEFINE_string("compilation_cache", COMPILATION_CACHE,
                       "Persistent XLA compilation cache ('' = off); a resumed run skips recompiling.")
+
+
+def configure_host(compilation_cache: str) -> None:
+  """A training command's process settings: Orbax's INFO lines off, the persistent XLA cache ('' = off)."""
+  logging.set_verbosity(logging.WARNING)  # Orbax logs every file it writes at INFO
+  if compilation_cache:
+    jax.config.update("jax_compilation_cache_dir", compilation_cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
 def main(argv):
   del argv
   f = flags.FLAGS
-  logging.set_verbosity(logging.WARNING)  # Orbax logs every file it writes at INFO
-  if f.compilation_cache:
-    jax.config.update("jax_compilation_cache_dir", f.compilation_cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+  configure_host(f.compilation_cache)
   try:
     run(f.config, f.workdir, max_calls=f.max_calls, log=lambda s: tqdm.tqdm.write(s))
-  except (ValueError, FileNotFoundError, checkpoint.CheckpointError, Diverged) as e:
+  except USER_ERRORS as e:
     sys.exit(f"FATAL: {e}")
   except KeyboardInterrupt:
     sys.exit(130)

@@ -122,6 +122,6 @@ def test_bad_overrides_are_refused_before_anything_runs(overrides, error, tmp_pa
   assert not os.path.exists(tmp_path / "w")
 
 
-def test_cli_reports_a_bad_stage_list(tmp_path, capsys):
+def test_cli_reports_a_bad_stage_list(tmp_path):
   with pytest.raises(SystemExit, match=r"FATAL: No config file at 'missing.py'"):
     pipeline.main([f"--workdir={tmp_path}", "--stages=missing.py", "--compilation_cache="])
