@@ -94,7 +94,9 @@ def run(config_paths, overrides, workdir: str, *, log=print) -> str:
     log(f"stage {stage.index}/{len(stages)} ({stage.config_path}): training in {stage.workdir}{seed}")
     try:
       if compiled is not None:
+        waited = time.perf_counter()
         compiled.result()
+        log(f"stage {stage.index}/{len(stages)}: compiled ahead; {time.perf_counter() - waited:.1f} s waited for it")
       state = train.run(stage.cfg, stage.workdir, built=setup, log=log, compiled=compiled)
       env_steps = int(state.env_steps)
       partial = stage.export + ".partial"  # renamed once written: an export that exists is a finished stage's

@@ -65,6 +65,7 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
   `compiled` is `compile_ahead(built)` started earlier (mjx_morl.pipeline); without it a new run starts its own.
   Returns the final TrainState. Raises ValueError for a bad or incompatible config, Diverged on a NaN loss.
   """
+  watch = _Stopwatch()
   workdir = os.path.abspath(workdir)
   sizes = config_lib.derived_sizes(cfg, jax.device_count())
   log(f"devices: {jax.devices()}")
@@ -77,12 +78,15 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
       log(f"run.init_policy is not used: resuming checkpoint {resume_step} of {workdir}")
   init = warm_start.load(cfg) if cfg.run.init_policy and saved_cfg is None else None
   built = setup(cfg) if built is None else built
+  watch.lap("setup")
   # Without `compiled`, a resumed run compiles at its first call, so that a bad checkpoint's error exits at once.
   if saved_cfg is None:
     compiled = compile_ahead(built) if compiled is None else compiled
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
+    watch.lap("state init")
     if init is not None:
       state = warm_start.seed(cfg, built.statistics_rollout, built.sharding, state, init)
+      watch.lap("warm-start rollout")
       noise = (f"exploration noise (mean std {float(np.mean(init.exploration_std)):.3f})"
                if init.exploration_std is not None else f"a fresh exploration noise "
                f"(network.init_noise_std={cfg.network.init_noise_std}: the export holds none)")
@@ -91,6 +95,7 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
     fresh = (None if checkpoint.holds_env_states(saved_cfg)
              else _fresh_env_state(cfg, built, resume_step * sizes.env_steps_per_train_step, resume_step))
     state, _ = checkpoint.restore(workdir, built.template, built.sharding, resume_step, env_state=fresh)
+    watch.lap("checkpoint restore")
     log(f"resumed from checkpoint {resume_step} ({int(state.env_steps)} env steps)" + (
         "" if fresh is None else " with fresh episodes: it holds no env states (run.checkpoint_env_states=False)"))
   os.makedirs(workdir, exist_ok=True)
@@ -102,7 +107,7 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
     log(f"nothing to train: checkpoint {int(state.iteration)} ({int(state.env_steps)} env steps) is where this run "
         f"stops; " + ("raise --config.run.stop_at_env_steps, or set it to 0, to train on along the same schedule"
                       if sizes.last_train_step < sizes.num_train_steps else "raise --config.num_timesteps to train on"))
-  return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled)
+  return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled, watch)
 
 
 def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Future | None:
@@ -136,7 +141,7 @@ def _fresh_env_state(cfg, built: Setup, env_steps: int, resume_step: int):
   return reset(keys, level)
 
 
-def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled):
+def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled, watch):
   saved = int(state.iteration) if checkpoint.latest_step(workdir) is not None else None
   total = sizes.last_train_step * sizes.env_steps_per_train_step
   writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
@@ -149,10 +154,14 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compi
     while int(state.iteration) < sizes.last_train_step and (max_calls is None or calls < max_calls):
       if calls == 0 and compiled is not None:
         compiled.result()  # raises what compiling it raised; the call below then finds it in jit's cache
+        watch.lap("waiting for the compile")
       start = time.perf_counter()
       state, metrics = built.call(state)
       metrics = {k: float(np.mean(v)) for k, v in jax.device_get(metrics).items()}
       elapsed = time.perf_counter() - start
+      if calls == 0:
+        watch.lap("first train call" + ("" if compiled is not None else " (compile included)"))
+        log(watch.summary())
       bad = [k for k in LOSS_KEYS if not np.isfinite(metrics[k])]
       if bad:
         raise Diverged(f"Non-finite loss ({', '.join(f'{k}={metrics[k]}' for k in bad)}) at train step "
@@ -183,6 +192,23 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compi
     bar.close()
     writer.close()
   return state
+
+
+class _Stopwatch:
+  """Seconds per startup phase: the log line that says where the time to the first train step went."""
+
+  def __init__(self):
+    self.start = self.last = time.perf_counter()
+    self.phases = {}
+
+  def lap(self, phase: str) -> None:
+    now = time.perf_counter()
+    self.phases[phase] = now - self.last
+    self.last = now
+
+  def summary(self) -> str:
+    parts = ", ".join(f"{phase} {seconds:.1f}" for phase, seconds in self.phases.items())
+    return f"first train step done {self.last - self.start:.1f} s after the start ({parts}; seconds)"
 
 
 class _StopRequest:

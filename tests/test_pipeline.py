@@ -1,6 +1,7 @@
 """The stage pipeline: stages in order, each seeded by the export before, compiled ahead, resumed, refused."""
 import json
 import os
+import re
 import shutil
 import threading
 
@@ -78,6 +79,27 @@ def test_the_later_stage_compiled_ahead_on_a_thread(two_stages):
   # compiled on threads, the second stage's while the first trained.
   assert "jit(many)" not in on_main and "jit(rollout)" not in on_main, compiles
   assert on_main.count("jit(init)") <= 1, compiles
+
+
+def _startup(message: str) -> tuple[float, dict]:
+  """(total, {phase: seconds}) of train.run's `first train step done ...` line."""
+  total, phases = re.fullmatch(r"first train step done ([\d.]+) s after the start \((.*); seconds\)", message).groups()
+  return float(total), {p.rsplit(" ", 1)[0]: float(p.rsplit(" ", 1)[1]) for p in phases.split(", ")}
+
+
+def test_each_stage_logs_where_its_startup_went(two_stages):
+  messages = two_stages[2]
+  lines = [_startup(m) for m in messages if m.startswith("first train step done")]
+  assert len(lines) == 2
+  (total_1, first), (total_2, second) = lines
+  assert list(first) == ["setup", "state init", "waiting for the compile", "first train call"]
+  assert list(second) == ["setup", "state init", "warm-start rollout", "waiting for the compile", "first train call"]
+  for total, phases in lines:
+    assert all(s >= 0 for s in phases.values())
+    assert total == pytest.approx(sum(phases.values()), abs=0.05 * (len(phases) + 1))  # each rounded to 0.1 s
+  # Stage 1 waits for its own compile; stage 2's was done before its run began.
+  assert first["waiting for the compile"] > 10 * second["waiting for the compile"]
+  assert any(m.startswith("stage 2/2: compiled ahead;") for m in messages)
 
 
 def test_a_rerun_skips_trained_stages_and_other_settings_are_refused(two_stages, sharper):

@@ -169,8 +169,12 @@ def test_checkpoint_without_env_states_is_small_and_resumes_with_fresh_episodes(
   for name in ("params", "opt_state", "rng", "env_steps", "iteration", "learning_rate", "curriculum"):
     _assert_same_run(getattr(resumed, name), getattr(saved, name))
   np.testing.assert_array_equal(resumed.env_state.info.step, 0)  # every episode starts afresh
-  finished = jax.device_get(train.run(cfg, workdir, built=built, log=quiet))
+  messages = []
+  finished = jax.device_get(train.run(cfg, workdir, built=built, log=messages.append))
   assert int(finished.env_steps) == int(uninterrupted[1].env_steps)
+  startup = [m for m in messages if m.startswith("first train step done")]
+  assert len(startup) == 1 and "(setup " in startup[0], messages
+  assert ", checkpoint restore " in startup[0] and ", first train call (compile included) " in startup[0]
 
 
 def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(smoke_config, built, tmp_path):
