@@ -81,10 +81,17 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
   watch.lap("setup")
   # Without `compiled`, a resumed run compiles at its first call, so that a bad checkpoint's error exits at once.
   if saved_cfg is None:
-    compiled = compile_ahead(built) if compiled is None else compiled
+    rollout_ahead = None
+    if compiled is None:
+      compiled = compile_ahead(built)
+      if compiled is not None and init is not None and built.statistics_rollout is not None:
+        # A third thread: the warm start's rollout compiles beside the init instead of after it on this one.
+        rollout_ahead = _on_thread([_rollout_compile(built)])
     state = built.init_fn(jax.random.PRNGKey(cfg.seed))
     watch.lap("state init")
     if init is not None:
+      if rollout_ahead is not None:
+        rollout_ahead.result()
       state = warm_start.seed(cfg, built.statistics_rollout, built.sharding, state, init)
       watch.lap("warm-start rollout")
       noise = (f"exploration noise (mean std {float(np.mean(init.exploration_std)):.3f})"
@@ -111,8 +118,8 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
 
 
 def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Future | None:
-  """The train call compiled on a thread, so that the state's init and a warm start's rollout run meanwhile: XLA
-  releases the GIL while it compiles. With `before_training`, the init and the rollout are compiled after it on
+  """The train call compiled on a thread, so that the state's init and a warm start's rollout (compiled on a thread
+  of its own by `run`) run meanwhile: XLA releases the GIL while it compiles. With `before_training`, the init and the rollout are compiled after it on
   the same thread, for a stage that starts once an earlier one has trained (mjx_morl.pipeline). None for a call
   that is not jitted (tests wrap it).
 
@@ -125,12 +132,21 @@ def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Fut
   if before_training:
     jobs.append(lambda: built.init_fn.lower(jax.random.PRNGKey(0)).compile())
     if built.statistics_rollout is not None:
-      args = warm_start.statistics_rollout_args(built.template, built.sharding)
-      jobs.append(lambda: built.statistics_rollout.lower(*args).compile())
+      jobs.append(_rollout_compile(built))
+  return _on_thread(jobs)
+
+
+def _rollout_compile(built: Setup) -> Callable:
+  args = warm_start.statistics_rollout_args(built.template, built.sharding)
+  return lambda: built.statistics_rollout.lower(*args).compile()
+
+
+def _on_thread(jobs) -> futures.Future:
+  """`jobs` run in order on a new executor thread (see compile_ahead); its result raises what one of them raised."""
   pool = futures.ThreadPoolExecutor(max_workers=1)
-  compiled = pool.submit(lambda: [job() for job in jobs])
-  pool.shutdown(wait=False)  # the thread ends with the compiles; an error in one is raised by compiled.result()
-  return compiled
+  done = pool.submit(lambda: [job() for job in jobs])
+  pool.shutdown(wait=False)  # the thread ends with the jobs
+  return done
 
 
 def _fresh_env_state(cfg, built: Setup, env_steps: int, resume_step: int):

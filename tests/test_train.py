@@ -6,6 +6,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 
 import jax
 import jax.numpy as jnp
@@ -47,12 +48,12 @@ def _nan_params(state):
 
 
 @contextlib.contextmanager
-def _xla_compiles():
-  """Yields a list that collects the names of the functions XLA compiles inside the block."""
+def _xla_compiles(main_thread_only=False):
+  """Yields a list that collects the names of the functions XLA compiles inside the block (on the main thread)."""
   names = []
 
   def listener(event, duration, fun_name=None, **_):
-    if "backend_compile" in event:
+    if "backend_compile" in event and (not main_thread_only or threading.current_thread() is threading.main_thread()):
       names.append(fun_name)
   jax.monitoring.register_event_duration_secs_listener(listener)
   try:
@@ -244,7 +245,9 @@ def test_init_policy_seeds_a_new_run_then_resume_ignores_it(smoke_config, built,
   cfg = smoke_config.copy_and_resolve_references()
   cfg.run.init_policy = trained_export
   messages = []
-  seeded = jax.device_get(train.run(cfg, str(tmp_path), max_calls=0, built=built, log=messages.append))
+  with _xla_compiles(main_thread_only=True) as on_main:
+    seeded = jax.device_get(train.run(cfg, str(tmp_path), max_calls=0, built=built, log=messages.append))
+  assert "jit(rollout)" not in on_main, on_main  # compiled on a thread beside the init
   assert any("seeded" in m and "exploration noise (mean std" in m for m in messages)
   fresh = jax.device_get(built.init_fn(jax.random.PRNGKey(cfg.seed)))
   for name in ("encoder", "actor"):
