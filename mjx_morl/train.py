@@ -119,9 +119,9 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
 
 def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Future | None:
   """The train call compiled on a thread, so that the state's init and a warm start's rollout (compiled on a thread
-  of its own by `run`) run meanwhile: XLA releases the GIL while it compiles. With `before_training`, the init and the rollout are compiled after it on
-  the same thread, for a stage that starts once an earlier one has trained (mjx_morl.pipeline). None for a call
-  that is not jitted (tests wrap it).
+  of its own by `run`) run meanwhile: XLA releases the GIL while it compiles. With `before_training`, the init and
+  the rollout are compiled after it on the same thread, for a stage that starts once an earlier one has trained
+  (mjx_morl.pipeline). None for a call that is not jitted (tests wrap it).
 
   An executor's thread, not a daemon one: Python aborts a daemon still inside XLA when it exits, while an
   executor's threads are joined first, so an exit meanwhile (Ctrl-C, an error) waits for the compile instead.

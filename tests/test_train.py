@@ -49,7 +49,8 @@ def _nan_params(state):
 
 @contextlib.contextmanager
 def _xla_compiles(main_thread_only=False):
-  """Yields a list that collects the names of the functions XLA compiles inside the block (on the main thread)."""
+  """Yields a list that collects the names of the functions XLA compiles inside the block (with main_thread_only,
+  only those compiled on the main thread)."""
   names = []
 
   def listener(event, duration, fun_name=None, **_):
