@@ -5,8 +5,8 @@
 The default stages make the main policy: configs/t1.py, configs/t1_finetune.py and configs/t1_track.py, each
 later stage's `run.init_policy` replaced by the export of the stage before. A `--config.x=y` applies to every
 stage. Stage i trains in DIR/<i>_<config name>/ and is exported to DIR/<i>_<config name>.npz; the last export is
-the policy. The later stages' programs (train call, init, warm-start rollout) compile on threads while the first
-stage compiles and trains, so only the first stage's compile is waited for.
+the policy. The later stages' programs (train call, init, warm-start rollout) compile on threads once the first
+stage has made its first train call, so only the first stage's compile is waited for, and it runs alone.
 
 Rerunning the command resumes it: a stage whose export exists is skipped (once its export is checked to be of
 this stage's settings), an interrupted stage resumes from its checkpoint. DIR/timing.json sums each stage's wall
@@ -87,9 +87,15 @@ def run(config_paths, overrides, workdir: str, *, log=print) -> str:
   timing = os.path.join(workdir, TIMING)
   invocation = _record_invocation(timing)
   built = [train.setup(s.cfg) for s in pending]
-  # The first stage compiles as a lone run does, beside its init and warm start; the later stages behind it.
-  ahead = [None] + [train.compile_ahead(b, before_training=True) for b in built[1:]]
-  for stage, setup, compiled in zip(pending, built, ahead):
+  # The first stage compiles as a lone run does, beside its init and warm start; the later stages once it trains:
+  # compiled beside it, they had slowed its startup to 166 s where the train call alone compiles in about 65 s
+  # (H200, docs/RESULTS.md).
+  ahead = {}
+
+  def compile_later_stages():
+    ahead.update({s.index: train.compile_ahead(b, before_training=True) for s, b in zip(pending[1:], built[1:])})
+  for stage, setup in zip(pending, built):
+    compiled = ahead.get(stage.index)  # None where the first stage trained no step: the run compiles its own
     seed = f", seeded from {stage.cfg.run.init_policy}" if stage.cfg.run.init_policy else ""
     log(f"stage {stage.index}/{len(stages)} ({stage.config_path}): training in {stage.workdir}{seed}")
     try:
@@ -97,7 +103,8 @@ def run(config_paths, overrides, workdir: str, *, log=print) -> str:
         waited = time.perf_counter()
         compiled.result()
         log(f"stage {stage.index}/{len(stages)}: compiled ahead; {time.perf_counter() - waited:.1f} s waited for it")
-      state = train.run(stage.cfg, stage.workdir, built=setup, log=log, compiled=compiled)
+      state = train.run(stage.cfg, stage.workdir, built=setup, log=log, compiled=compiled,
+                        on_training=compile_later_stages if stage is pending[0] else None)
       env_steps = int(state.env_steps)
       partial = stage.export + ".partial"  # renamed once written: an export that exists is a finished stage's
       export.export_policy(stage.cfg, state.params, partial)

@@ -59,10 +59,11 @@ def setup(cfg, mesh=None) -> Setup:
 
 
 def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None = None, log=print,
-        compiled: futures.Future | None = None):
+        compiled: futures.Future | None = None, on_training: Callable[[], None] | None = None):
   """Trains until `num_timesteps` (or `max_calls` calls), resuming from WORKDIR's latest checkpoint.
 
   `compiled` is `compile_ahead(built)` started earlier (mjx_morl.pipeline); without it a new run starts its own.
+  `on_training` is called once the first train call has returned, e.g. to compile the next stages meanwhile.
   Returns the final TrainState. Raises ValueError for a bad or incompatible config, Diverged on a NaN loss.
   """
   watch = _Stopwatch()
@@ -114,7 +115,7 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
     log(f"nothing to train: checkpoint {int(state.iteration)} ({int(state.env_steps)} env steps) is where this run "
         f"stops; " + ("raise --config.run.stop_at_env_steps, or set it to 0, to train on along the same schedule"
                       if sizes.last_train_step < sizes.num_train_steps else "raise --config.num_timesteps to train on"))
-  return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled, watch)
+  return _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled, watch, on_training)
 
 
 def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Future | None:
@@ -157,7 +158,7 @@ def _fresh_env_state(cfg, built: Setup, env_steps: int, resume_step: int):
   return reset(keys, level)
 
 
-def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled, watch):
+def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compiled, watch, on_training):
   saved = int(state.iteration) if checkpoint.latest_step(workdir) is not None else None
   total = sizes.last_train_step * sizes.env_steps_per_train_step
   writer = tensorboardX.SummaryWriter(os.path.join(workdir, "tb"))
@@ -178,6 +179,8 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compi
       if calls == 0:
         watch.lap("first train call" + ("" if compiled is not None else " (compile included)"))
         log(watch.summary())
+        if on_training is not None:
+          on_training()
       bad = [k for k in LOSS_KEYS if not np.isfinite(metrics[k])]
       if bad:
         raise Diverged(f"Non-finite loss ({', '.join(f'{k}={metrics[k]}' for k in bad)}) at train step "

@@ -4,6 +4,7 @@ import os
 import re
 import shutil
 import threading
+from typing import NamedTuple
 
 import jax
 import numpy as np
@@ -30,24 +31,43 @@ def sharper(tmp_path_factory):
   return str(path)
 
 
+class Trained(NamedTuple):
+  workdir: str
+  policy: str
+  messages: list  # what the pipeline logged
+  compiles: list  # (on the main thread, function name) of each XLA compile
+  timeline: list  # ("log", message) and ("compile_ahead", before_training), in order
+
+
 @pytest.fixture(scope="module")
 def two_stages(sharper, tmp_path_factory):
   workdir = str(tmp_path_factory.mktemp("pipeline"))
-  messages, compiles = [], []
+  messages, compiles, timeline = [], [], []
 
   def listener(event, duration, fun_name=None, **_):
     if "backend_compile" in event:
       compiles.append((threading.current_thread() is threading.main_thread(), fun_name))
+
+  def log(message):
+    messages.append(message)
+    timeline.append(("log", message))
+  compile_ahead = pipeline.train.compile_ahead
+
+  def recorded(built, **kwargs):
+    timeline.append(("compile_ahead", kwargs.get("before_training", False)))
+    return compile_ahead(built, **kwargs)
   jax.monitoring.register_event_duration_secs_listener(listener)
   try:
-    policy = pipeline.run([SMOKE, sharper], ["--config.seed=3"], workdir, log=messages.append)
+    with pytest.MonkeyPatch.context() as patch:
+      patch.setattr(pipeline.train, "compile_ahead", recorded)
+      policy = pipeline.run([SMOKE, sharper], ["--config.seed=3"], workdir, log=log)
   finally:
     jax.monitoring.unregister_event_duration_listener(listener)
-  return workdir, policy, messages, compiles
+  return Trained(workdir, policy, messages, compiles, timeline)
 
 
 def test_stages_train_in_order_each_seeded_by_the_export_before(two_stages, sharper):
-  workdir, policy, messages, _ = two_stages
+  workdir, policy, messages = two_stages.workdir, two_stages.policy, two_stages.messages
   first, second = os.path.join(workdir, "1_smoke.npz"), os.path.join(workdir, "2_sharper.npz")
   assert policy == second
   a, b = _meta(first)["config"], _meta(second)["config"]
@@ -73,12 +93,23 @@ def test_stages_train_in_order_each_seeded_by_the_export_before(two_stages, shar
 
 
 def test_the_later_stage_compiled_ahead_on_a_thread(two_stages):
-  compiles = two_stages[3]
+  compiles = two_stages.compiles
   on_main = [name for main, name in compiles if main]
   # Only the first stage's init compiles on the main thread: every train call and the warm start's rollout were
   # compiled on threads, the second stage's while the first trained.
   assert "jit(many)" not in on_main and "jit(rollout)" not in on_main, compiles
   assert on_main.count("jit(init)") <= 1, compiles
+
+
+def test_the_later_stage_compiles_only_once_the_first_trains(two_stages):
+  timeline = two_stages.timeline
+  started = next(i for i, (kind, what) in enumerate(timeline)
+                 if kind == "log" and what.startswith("first train step done"))
+  # The first stage's run compiles its own train call; the second stage's compile waits for the first train call, so
+  # as not to slow the first stage's compile (docs/RESULTS.md, eighty-second session).
+  assert timeline[:started].count(("compile_ahead", False)) == 1, timeline
+  assert ("compile_ahead", True) not in timeline[:started], timeline
+  assert timeline[started:].count(("compile_ahead", True)) == 1, timeline
 
 
 def _startup(message: str) -> tuple[float, dict]:
@@ -88,7 +119,7 @@ def _startup(message: str) -> tuple[float, dict]:
 
 
 def test_each_stage_logs_where_its_startup_went(two_stages):
-  messages = two_stages[2]
+  messages = two_stages.messages
   lines = [_startup(m) for m in messages if m.startswith("first train step done")]
   assert len(lines) == 2
   (total_1, first), (total_2, second) = lines
@@ -103,7 +134,7 @@ def test_each_stage_logs_where_its_startup_went(two_stages):
 
 
 def test_a_rerun_skips_trained_stages_and_other_settings_are_refused(two_stages, sharper):
-  workdir, policy, _, _ = two_stages
+  workdir, policy = two_stages.workdir, two_stages.policy
   mtime = os.path.getmtime(policy)
   messages = []
   assert pipeline.run([SMOKE, sharper], ["--config.seed=3"], workdir, log=messages.append) == policy
@@ -117,7 +148,7 @@ def test_a_rerun_skips_trained_stages_and_other_settings_are_refused(two_stages,
 
 
 def test_an_interrupted_stage_keeps_its_time_and_writes_no_export(two_stages, sharper, tmp_path, monkeypatch):
-  shutil.copy(os.path.join(two_stages[0], "1_smoke.npz"), tmp_path / "1_smoke.npz")  # stage 1 trained elsewhere
+  shutil.copy(os.path.join(two_stages.workdir, "1_smoke.npz"), tmp_path / "1_smoke.npz")  # stage 1 trained elsewhere
 
   def interrupted(*args, **kwargs):
     raise KeyboardInterrupt
