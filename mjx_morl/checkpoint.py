@@ -8,6 +8,7 @@ checkpoint is a few MB, and resuming from it needs fresh env states (`restore(..
 """
 import dataclasses
 import os
+from typing import Callable
 
 import jax
 import numpy as np
@@ -95,15 +96,16 @@ def load_config(workdir: str, step: int | None = None):
 
 
 def restore(workdir: str, template: ppo.TrainState, sharding: ppo.TrainState, step: int | None = None,
-            env_state: t1.EnvState | None = None):
+            fresh_env_state: Callable[[], t1.EnvState] | None = None):
   """(TrainState, step) of a checkpoint, placed like `sharding`; `template` is its abstract shape.
 
-  A checkpoint saved without env states takes them from `env_state` (e.g. fresh resets), which it then needs.
+  A checkpoint saved without env states takes them from `fresh_env_state()` (e.g. fresh resets), which it then
+  needs; it is called once the rest has been read, so that a bad checkpoint fails before that work starts.
   """
   with_envs = holds_env_states(load_config(workdir, step))
-  if not with_envs and env_state is None:
+  if not with_envs and fresh_env_state is None:
     raise CheckpointError(f"The checkpoint in {directory(workdir)} holds no env states "
-                          f"(run.checkpoint_env_states=False); pass fresh ones as env_state to resume from it.")
+                          f"(run.checkpoint_env_states=False); pass fresh_env_state to resume from it.")
   mngr, step = _open(workdir, step)
   params, rest = _split(_abstract(template, sharding))
   if not with_envs:
@@ -113,7 +115,7 @@ def restore(workdir: str, template: ppo.TrainState, sharding: ppo.TrainState, st
         params=ocp.args.StandardRestore(_flat(params)), state=ocp.args.StandardRestore(_flat(rest))))
   except Exception as e:  # pylint: disable=broad-except
     raise CheckpointError(_unreadable(workdir, step, e)) from e
-  fresh = {} if with_envs else _flat({"env_state": env_state})
+  fresh = {} if with_envs else _flat({"env_state": fresh_env_state()})
   state = _unflat({**{f"params.{k}": v for k, v in restored["params"].items()},
                    **restored["state"], **fresh}, template, sharding)
   _check_like(state, template, workdir, step)

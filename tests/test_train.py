@@ -132,7 +132,13 @@ def test_max_calls_then_resume_equals_uninterrupted(smoke_config, built, uninter
   workdir = str(tmp_path)
   train.run(smoke_config, workdir, max_calls=1, built=built, log=quiet)
   assert checkpoint.latest_step(workdir) == 1
-  _assert_same_run(jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet)), uninterrupted[1])
+  messages = []
+  _assert_same_run(jax.device_get(train.run(smoke_config, workdir, built=built, log=messages.append)),
+                   uninterrupted[1])
+  # Its checkpoint holds the env states: nothing to build beside the compile, which the first call does.
+  startup = [m for m in messages if m.startswith("first train step done")]
+  assert len(startup) == 1 and ", checkpoint restore " in startup[0], messages
+  assert ", first train call (compile included) " in startup[0], startup
 
 
 def test_stop_at_env_steps_stops_early_then_resume_runs_the_schedule_to_its_end(smoke_config, built, uninterrupted,
@@ -153,8 +159,17 @@ def _size(path) -> int:
   return sum(os.path.getsize(os.path.join(root, f)) for root, _, files in os.walk(path) for f in files)
 
 
+def _corrupt(workdir):
+  latest = os.path.join(checkpoint.directory(workdir), str(checkpoint.latest_step(workdir)))
+  for item in ("state", "params"):
+    for root, _, files in os.walk(os.path.join(latest, item)):
+      for name in files:
+        with open(os.path.join(root, name), "wb") as f:
+          f.write(b"garbage")
+
+
 def test_checkpoint_without_env_states_is_small_and_resumes_with_fresh_episodes(
-    smoke_config, built, uninterrupted, tmp_path):
+    smoke_config, built, uninterrupted, tmp_path, monkeypatch):
   cfg = smoke_config.copy_and_resolve_references()
   cfg.run.checkpoint_env_states = False
   workdir, full = str(tmp_path / "light"), str(tmp_path / "full")
@@ -164,6 +179,17 @@ def test_checkpoint_without_env_states_is_small_and_resumes_with_fresh_episodes(
   assert _size(checkpoint.directory(full)) - _size(checkpoint.directory(workdir)) > 0.5 * env_bytes
   with pytest.raises(checkpoint.CheckpointError, match="holds no env states"):
     checkpoint.restore(workdir, built.template, built.sharding)
+  # A bad one is refused before its fresh episodes are built or the train call compiles beside them, so its error
+  # exits at once instead of after that compile.
+  broken = str(tmp_path / "broken")
+  shutil.copytree(workdir, broken)
+  _corrupt(broken)
+  started = []
+  monkeypatch.setattr(train, "compile_ahead", lambda *a, **k: started.append(a))
+  with pytest.raises(checkpoint.CheckpointError, match="corrupted"):
+    train.run(cfg, broken, built=built, log=quiet)
+  assert not started
+  monkeypatch.undo()
 
   messages = []
   resumed = jax.device_get(train.run(cfg, workdir, max_calls=0, built=built, log=messages.append))
@@ -176,7 +202,9 @@ def test_checkpoint_without_env_states_is_small_and_resumes_with_fresh_episodes(
   assert int(finished.env_steps) == int(uninterrupted[1].env_steps)
   startup = [m for m in messages if m.startswith("first train step done")]
   assert len(startup) == 1 and "(setup " in startup[0], messages
-  assert ", checkpoint restore " in startup[0] and ", first train call (compile included) " in startup[0]
+  # The train call compiled beside the fresh episodes' resets: the first call waited for it, not compiled it.
+  assert ", checkpoint restore " in startup[0] and ", waiting for the compile " in startup[0], startup
+  assert ", first train call " in startup[0] and "compile included" not in startup[0], startup
 
 
 def test_nan_loss_stops_and_keeps_the_last_good_checkpoint(smoke_config, built, tmp_path):
@@ -200,12 +228,7 @@ def test_incompatible_checkpoint_refuses_naming_the_keys(smoke_config, built, un
 def test_corrupted_checkpoint_gives_a_clear_error(smoke_config, built, uninterrupted, tmp_path):
   workdir = str(tmp_path / "run")
   shutil.copytree(uninterrupted[0], workdir)
-  latest = os.path.join(checkpoint.directory(workdir), str(checkpoint.latest_step(workdir)))
-  for item in ("state", "params"):
-    for root, _, files in os.walk(os.path.join(latest, item)):
-      for name in files:
-        with open(os.path.join(root, name), "wb") as f:
-          f.write(b"garbage")
+  _corrupt(workdir)
   with pytest.raises(checkpoint.CheckpointError, match="corrupted"):
     train.run(smoke_config, workdir, built=built, log=quiet)
   with pytest.raises(checkpoint.CheckpointError, match="corrupted"):
