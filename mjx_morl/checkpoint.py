@@ -4,7 +4,7 @@ Each checkpoint holds three items: `params` (networks.PolicyParams, normalizer i
 env states, RNG, counters, learning rate, curriculum) and `config` (the resolved config as JSON). `<step>` is
 the number of train steps done. Splitting off `params` lets export / evaluation restore the policy without
 building an env. With `run.checkpoint_env_states=False` the `state` item leaves out the env states: such a
-checkpoint is a few MB, and resuming from it needs fresh env states (`restore(..., env_state=...)`).
+checkpoint is a few MB, and resuming from it needs fresh env states (`restore(..., fresh_env_state=...)`).
 """
 import dataclasses
 import os
