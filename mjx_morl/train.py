@@ -101,18 +101,16 @@ def run(cfg, workdir: str, *, max_calls: int | None = None, built: Setup | None 
                f"(network.init_noise_std={cfg.network.init_noise_std}: the export holds none)")
       log(f"seeded the encoder, actor, normalizer and {noise} from {cfg.run.init_policy}")
   else:
-    resets = []  # the fresh episodes of a checkpoint without env states
-
     def fresh_episodes():
       # Called once the checkpoint has been read: the train call then compiles on a thread beside these resets.
       nonlocal compiled
       compiled = compile_ahead(built) if compiled is None else compiled
-      resets.append(_fresh_env_state(cfg, built, resume_step * sizes.env_steps_per_train_step, resume_step))
-      return resets[0]
+      return _fresh_env_state(cfg, built, resume_step * sizes.env_steps_per_train_step, resume_step)
     state, _ = checkpoint.restore(workdir, built.template, built.sharding, resume_step, fresh_env_state=fresh_episodes)
     watch.lap("checkpoint restore")
     log(f"resumed from checkpoint {resume_step} ({int(state.env_steps)} env steps)" + (
-        "" if not resets else " with fresh episodes: it holds no env states (run.checkpoint_env_states=False)"))
+        "" if checkpoint.holds_env_states(saved_cfg)
+        else " with fresh episodes: it holds no env states (run.checkpoint_env_states=False)"))
   os.makedirs(workdir, exist_ok=True)
   with open(os.path.join(workdir, "config.json"), "w") as f:
     f.write(config_lib.to_json(cfg))
