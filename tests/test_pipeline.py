@@ -3,7 +3,6 @@ import json
 import os
 import re
 import shutil
-import threading
 from typing import NamedTuple
 
 import jax
@@ -13,6 +12,7 @@ import pytest
 from mjx_morl import config as config_lib
 from mjx_morl import inference, pipeline
 from configs import smoke
+from xla_compiles import xla_compiles
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SMOKE = os.path.join(ROOT, "configs", "smoke.py")
@@ -35,18 +35,14 @@ class Trained(NamedTuple):
   workdir: str
   policy: str
   messages: list  # what the pipeline logged
-  compiles: list  # (on the main thread, function name) of each XLA compile
+  compiled_on_main: list  # the names of the functions XLA compiled on the main thread
   timeline: list  # ("log", message) and ("compile_ahead", before_training), in order
 
 
 @pytest.fixture(scope="module")
 def two_stages(sharper, tmp_path_factory):
   workdir = str(tmp_path_factory.mktemp("pipeline"))
-  messages, compiles, timeline = [], [], []
-
-  def listener(event, duration, fun_name=None, **_):
-    if "backend_compile" in event:
-      compiles.append((threading.current_thread() is threading.main_thread(), fun_name))
+  messages, timeline = [], []
 
   def log(message):
     messages.append(message)
@@ -56,14 +52,10 @@ def two_stages(sharper, tmp_path_factory):
   def recorded(built, **kwargs):
     timeline.append(("compile_ahead", kwargs.get("before_training", False)))
     return compile_ahead(built, **kwargs)
-  jax.monitoring.register_event_duration_secs_listener(listener)
-  try:
-    with pytest.MonkeyPatch.context() as patch:
-      patch.setattr(pipeline.train, "compile_ahead", recorded)
-      policy = pipeline.run([SMOKE, sharper], ["--config.seed=3"], workdir, log=log)
-  finally:
-    jax.monitoring.unregister_event_duration_listener(listener)
-  return Trained(workdir, policy, messages, compiles, timeline)
+  with xla_compiles(main_thread_only=True) as on_main, pytest.MonkeyPatch.context() as patch:
+    patch.setattr(pipeline.train, "compile_ahead", recorded)
+    policy = pipeline.run([SMOKE, sharper], ["--config.seed=3"], workdir, log=log)
+  return Trained(workdir, policy, messages, on_main, timeline)
 
 
 def test_stages_train_in_order_each_seeded_by_the_export_before(two_stages, sharper):
@@ -93,12 +85,11 @@ def test_stages_train_in_order_each_seeded_by_the_export_before(two_stages, shar
 
 
 def test_the_later_stage_compiled_ahead_on_a_thread(two_stages):
-  compiles = two_stages.compiles
-  on_main = [name for main, name in compiles if main]
+  on_main = two_stages.compiled_on_main
   # Only the first stage's init compiles on the main thread: every train call and the warm start's rollout were
   # compiled on threads, the second stage's while the first trained.
-  assert "jit(many)" not in on_main and "jit(rollout)" not in on_main, compiles
-  assert on_main.count("jit(init)") <= 1, compiles
+  assert "jit(many)" not in on_main and "jit(rollout)" not in on_main, on_main
+  assert on_main.count("jit(init)") <= 1, on_main
 
 
 def test_the_later_stage_compiles_only_once_the_first_trains(two_stages):

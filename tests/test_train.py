@@ -1,12 +1,10 @@
 """The host loop: resume equals an uninterrupted run, Ctrl-C, NaN, incompatible and corrupted checkpoints, CLI."""
-import contextlib
 import json
 import os
 import shutil
 import signal
 import subprocess
 import sys
-import threading
 
 import jax
 import jax.numpy as jnp
@@ -16,6 +14,7 @@ import pytest
 from mjx_morl import checkpoint, export, ppo, train, warm_start
 from mjx_morl.envs import t1
 from mjx_morl import config as config_lib
+from xla_compiles import xla_compiles
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 quiet = lambda *_: None
@@ -47,26 +46,10 @@ def _nan_params(state):
       lambda x: x * jnp.nan if jnp.issubdtype(x.dtype, jnp.floating) else x, state.params))
 
 
-@contextlib.contextmanager
-def _xla_compiles(main_thread_only=False):
-  """Yields a list that collects the names of the functions XLA compiles inside the block (with main_thread_only,
-  only those compiled on the main thread)."""
-  names = []
-
-  def listener(event, duration, fun_name=None, **_):
-    if "backend_compile" in event and (not main_thread_only or threading.current_thread() is threading.main_thread()):
-      names.append(fun_name)
-  jax.monitoring.register_event_duration_secs_listener(listener)
-  try:
-    yield names
-  finally:
-    jax.monitoring.unregister_event_duration_listener(listener)
-
-
 @pytest.fixture(scope="module")
 def uninterrupted(smoke_config, built, tmp_path_factory):
   workdir = str(tmp_path_factory.mktemp("uninterrupted"))
-  with _xla_compiles() as compiled:
+  with xla_compiles() as compiled:
     state = jax.device_get(train.run(smoke_config, workdir, built=built, log=quiet))
   return workdir, state, compiled
 
@@ -269,7 +252,7 @@ def test_init_policy_seeds_a_new_run_then_resume_ignores_it(smoke_config, built,
   cfg = smoke_config.copy_and_resolve_references()
   cfg.run.init_policy = trained_export
   messages = []
-  with _xla_compiles(main_thread_only=True) as on_main:
+  with xla_compiles(main_thread_only=True) as on_main:
     seeded = jax.device_get(train.run(cfg, str(tmp_path), max_calls=0, built=built, log=messages.append))
   assert "jit(rollout)" not in on_main, on_main  # compiled on a thread beside the init
   assert any("seeded" in m and "exploration noise (mean std" in m for m in messages)
@@ -348,7 +331,7 @@ def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
 
   def compiles_of(call):
     state = jax.block_until_ready(jax.device_put(jnp.ones(16, jnp.float32), sharding))
-    with _xla_compiles() as names:
+    with xla_compiles() as names:
       out = jax.block_until_ready(call(state))
     return len(names), out
   assert compiles_of(make_call())[0] == 1  # a call not compiled ahead compiles at its first use
