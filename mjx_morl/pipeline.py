@@ -174,10 +174,9 @@ def main(argv=None):
   try:
     policy = run([p for p in args.stages.split(",") if p], overrides, args.workdir, log=tqdm.tqdm.write)
   except train.USER_ERRORS as e:
-    sys.exit(f"FATAL: {e}")
+    train.exit_promptly(f"FATAL: {e}", 1)
   except KeyboardInterrupt:
-    print("interrupted: rerun the same command to resume", file=sys.stderr)
-    sys.exit(130)
+    train.exit_promptly("interrupted: rerun the same command to resume", 130)
   print(f"policy: {policy}")
 
 

@@ -8,6 +8,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from concurrent import futures
 from typing import Callable, NamedTuple
@@ -129,8 +130,8 @@ def compile_ahead(built: Setup, *, before_training: bool = False) -> futures.Fut
   the rollout are compiled after it on the same thread, for a stage that starts once an earlier one has trained
   (mjx_morl.pipeline). None for a call that is not jitted (tests wrap it).
 
-  An executor's thread, not a daemon one: Python aborts a daemon still inside XLA when it exits, while an
-  executor's threads are joined first, so an exit meanwhile (Ctrl-C, an error) waits for the compile instead.
+  An executor's thread, not a daemon one: Python aborts a daemon still inside XLA when it exits. The commands exit
+  through `exit_promptly`, so an exit meanwhile (Ctrl-C, an error) does not wait for the compile either.
   """
   if not hasattr(built.call, "lower"):
     return None
@@ -316,9 +317,24 @@ def main(argv):
   try:
     run(f.config, f.workdir, max_calls=f.max_calls, log=lambda s: tqdm.tqdm.write(s))
   except USER_ERRORS as e:
-    sys.exit(f"FATAL: {e}")
+    exit_promptly(f"FATAL: {e}", 1)
   except KeyboardInterrupt:
-    sys.exit(130)
+    exit_promptly("interrupted: rerun the same command to resume", 130)
+
+
+def exit_promptly(message: str, code: int):
+  """Prints `message` and exits with `code`, without waiting for threads still compiling (see compile_ahead).
+
+  Python joins such threads before it exits: after a Ctrl-C while the pipeline's later stages compiled, over 40 s on
+  an H200 (docs/RESULTS.md). What a rerun needs (checkpoints, exports, timing.json) is written by then, and the
+  programs compile again on the rerun, so the process ends at once instead.
+  """
+  print(message, file=sys.stderr)
+  if not any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
+    sys.exit(code)
+  sys.stdout.flush()
+  sys.stderr.flush()
+  os._exit(code)  # skips the join, and the interpreter's teardown under a thread that is inside XLA
 
 
 if __name__ == "__main__":

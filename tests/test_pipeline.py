@@ -3,6 +3,8 @@ import json
 import os
 import re
 import shutil
+import subprocess
+import sys
 from typing import NamedTuple
 
 import jax
@@ -166,6 +168,44 @@ def test_bad_overrides_are_refused_before_anything_runs(overrides, error, tmp_pa
   assert not os.path.exists(tmp_path / "w")
 
 
-def test_cli_reports_a_bad_stage_list(tmp_path):
-  with pytest.raises(SystemExit, match=r"FATAL: No config file at 'missing.py'"):
+def test_cli_reports_a_bad_stage_list(tmp_path, capsys):
+  with pytest.raises(SystemExit) as exited:
     pipeline.main([f"--workdir={tmp_path}", "--stages=missing.py", "--compilation_cache="])
+  assert exited.value.code == 1
+  assert "FATAL: No config file at 'missing.py'" in capsys.readouterr().err
+
+
+# `run` replaced by one that leaves a thread compiling forever, as the later stages' compiles still ran when a Ctrl-C
+# came on the GPU, and then raises. Python's own exit would join that thread: the command would never end.
+_EXIT_WHILE_COMPILING = """
+import sys, threading
+from concurrent import futures
+from absl import flags
+from mjx_morl import pipeline, train
+
+def run(*args, **kwargs):
+  pool = futures.ThreadPoolExecutor(max_workers=1)
+  pool.submit(threading.Event().wait)
+  pool.shutdown(wait=False)
+  raise {error}
+
+pipeline.run = train.run = run
+if "{command}" == "pipeline":
+  pipeline.main(["--workdir={workdir}", "--compilation_cache="])
+else:
+  train._define_flags()
+  flags.FLAGS(["train", "--config=configs/smoke.py", "--workdir={workdir}", "--compilation_cache="])
+  train.main([])
+"""
+
+
+@pytest.mark.parametrize("command, error, code, message", [
+    ("pipeline", "KeyboardInterrupt", 130, "interrupted: rerun the same command to resume"),
+    ("train", "ValueError('bad input')", 1, "FATAL: bad input"),
+])
+def test_an_exit_does_not_wait_for_a_compile_in_flight(command, error, code, message, tmp_path):
+  script = _EXIT_WHILE_COMPILING.format(error=error, command=command, workdir=tmp_path / "w")
+  proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env={**os.environ, "JAX_PLATFORMS": "cpu"},
+                        capture_output=True, text=True, timeout=120)
+  assert proc.returncode == code, proc.stderr
+  assert message in proc.stderr

@@ -349,9 +349,9 @@ def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
     train.compile_ahead(built._replace(call=ppo.jit_steps(failing, sharding, 1))).result()
 
 
-def test_an_exit_while_the_train_call_compiles_ahead_is_clean():
-  """Python aborts a daemon thread still inside XLA at exit ("terminate called ..."): an error or Ctrl-C while a
-  new run builds its state must exit with its own status instead."""
+def test_an_exit_while_the_train_call_compiles_ahead_is_prompt_and_clean():
+  """Python aborts a daemon thread still inside XLA at exit ("terminate called ..."), and joins an executor's thread
+  first: an error or Ctrl-C while a new run builds its state must exit with its own status, before the compile ends."""
   script = (
       "import sys, time, jax, jax.numpy as jnp\n"
       "from mjx_morl import ppo, train\n"
@@ -364,8 +364,10 @@ def test_an_exit_while_the_train_call_compiles_ahead_is_clean():
       "compiled = train.compile_ahead(train.Setup(None, None, None, call, sharding,\n"
       "                                            jax.ShapeDtypeStruct((64, 64), jnp.float32)))\n"
       "time.sleep(1.5)\n"  # past tracing (which holds Python's lock), into XLA's compile
-      "sys.exit(f'FATAL: early error (compile done: {compiled.done()})')\n")
+      "train.exit_promptly(f'FATAL: early error (compile done: {compiled.done()})', 1)\n"
+      "print('not reached')\n")
   result = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
   assert result.returncode == 1, result.stderr[-2000:]
   assert "FATAL: early error (compile done: False)" in result.stderr
   assert "terminate called" not in result.stderr
+  assert "not reached" not in result.stdout
