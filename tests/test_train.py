@@ -349,9 +349,10 @@ def test_train_call_compiled_ahead_is_the_one_the_first_call_uses():
     train.compile_ahead(built._replace(call=ppo.jit_steps(failing, sharding, 1))).result()
 
 
-def test_an_exit_while_the_train_call_compiles_ahead_is_prompt_and_clean():
-  """Python aborts a daemon thread still inside XLA at exit ("terminate called ..."), and joins an executor's thread
-  first: an error or Ctrl-C while a new run builds its state must exit with its own status, before the compile ends."""
+def test_an_exit_while_the_train_call_compiles_ahead_is_clean():
+  """Python aborts a daemon thread still inside XLA at exit ("terminate called ..."): an error or Ctrl-C while a
+  new run builds its state must exit through exit_promptly with its own status. That it does not wait for the compile
+  is tested in test_pipeline.py, with a thread that never ends."""
   script = (
       "import sys, time, jax, jax.numpy as jnp\n"
       "from mjx_morl import ppo, train\n"
