@@ -8,7 +8,9 @@ trained with this stage (`policies/t1_baseline.npz`): MORL-c and -f at 70 and 80
 session). It tracks +0.76 m/s against 20 N at w_c = 2 (MJX), 0.04 short of the target; the same stage with pushes
 as strong at zero command as while walking, `configs/t1_tracker.py`, tracks +0.81 and is below its baseline trained
 alike against those pushes. It complies from 10 N and comes to rest within 1.06 s in all 24 release trials. Like its
-seed it steps in place at zero command rather than stand. Run it from the project root.
+seed it steps in place at zero command rather than stand. From another run's stage 2 (+0.71 m/s), this stage gave
+tracking back with seeds 0 and 1 (+0.53, +0.58; eighty-second and eighty-fourth sessions): the shipped run's gain is
+not the rule. Run it from the project root.
 """
 import ml_collections
 
