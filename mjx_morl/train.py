@@ -319,17 +319,18 @@ def main(argv):
   except USER_ERRORS as e:
     exit_promptly(f"FATAL: {e}", 1)
   except KeyboardInterrupt:
-    exit_promptly("interrupted: rerun the same command to resume", 130)
+    exit_promptly("", 130)  # the loop has said where its checkpoint is; before it nothing new was saved
 
 
 def exit_promptly(message: str, code: int):
-  """Prints `message` and exits with `code`, without waiting for threads still compiling (see compile_ahead).
+  """Prints `message` (if any) and exits with `code`, without waiting for threads still compiling (compile_ahead).
 
   Python joins such threads before it exits: after a Ctrl-C while the pipeline's later stages compiled, over 40 s on
   an H200 (docs/RESULTS.md). What a rerun needs (checkpoints, exports, timing.json) is written by then, and the
   programs compile again on the rerun, so the process ends at once instead.
   """
-  print(message, file=sys.stderr)
+  if message:
+    print(message, file=sys.stderr)
   if not any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
     sys.exit(code)
   sys.stdout.flush()
