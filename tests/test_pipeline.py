@@ -209,4 +209,7 @@ def test_an_exit_does_not_wait_for_a_compile_in_flight(command, error, code, mes
   proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env={**os.environ, "JAX_PLATFORMS": "cpu"},
                         capture_output=True, text=True, timeout=120)
   assert proc.returncode == code, proc.stderr
-  assert message in proc.stderr
+  if message:
+    assert message in proc.stderr
+  else:  # train's loop logs where its checkpoint is; the CLI adds no second line
+    assert "interrupted" not in proc.stderr, proc.stderr
