@@ -32,6 +32,10 @@ class Diverged(RuntimeError):
   """A non-finite loss: the run stops and keeps the last good checkpoint."""
 
 
+class Interrupted(KeyboardInterrupt):
+  """A Ctrl-C or SIGTERM the training loop handled: it saved what it could and logged where."""
+
+
 # What a command reports as `FATAL: <message>` (a bad config, file or checkpoint, a NaN loss) instead of a traceback.
 USER_ERRORS = (ValueError, FileNotFoundError, checkpoint.CheckpointError, Diverged)
 COMPILATION_CACHE = os.path.expanduser("~/.cache/mjx_morl/xla")
@@ -210,7 +214,7 @@ def _loop(cfg, workdir, sizes, built, state, max_calls, metrics_path, log, compi
     if _finite(state.params) and saved != int(state.iteration):
       saved = checkpoint.save(workdir, state, cfg, cfg.run.keep_checkpoints)
     log(f"interrupted: checkpoint {saved} is in {checkpoint.directory(workdir)}; rerun the command to resume")
-    raise
+    raise Interrupted from None
   finally:
     for sig, handler in previous.items():
       signal.signal(sig, handler)
@@ -318,8 +322,10 @@ def main(argv):
     run(f.config, f.workdir, max_calls=f.max_calls, log=lambda s: tqdm.tqdm.write(s))
   except USER_ERRORS as e:
     exit_promptly(f"FATAL: {e}", 1)
-  except KeyboardInterrupt:
-    exit_promptly("", 130)  # the loop has said where its checkpoint is; before it nothing new was saved
+  except Interrupted:
+    exit_promptly("", 130)  # the loop has said where its checkpoint is
+  except KeyboardInterrupt:  # before the loop: setup, compiles, the init or a checkpoint's restore
+    exit_promptly("interrupted before the first train step: nothing new was saved; rerun the same command", 130)
 
 
 def exit_promptly(message: str, code: int):

@@ -202,7 +202,8 @@ else:
 @pytest.mark.parametrize("command, error, code, message", [
     ("pipeline", "KeyboardInterrupt", 130, "interrupted: rerun the same command to resume"),
     ("train", "ValueError('bad input')", 1, "FATAL: bad input"),
-    ("train", "KeyboardInterrupt", 130, ""),  # its loop logs the checkpoint: nothing more to say
+    ("train", "train.Interrupted()", 130, ""),  # its loop has logged the checkpoint: nothing more to say
+    ("train", "KeyboardInterrupt", 130, "interrupted before the first train step: nothing new was saved"),
 ])
 def test_an_exit_does_not_wait_for_a_compile_in_flight(command, error, code, message, tmp_path):
   script = _EXIT_WHILE_COMPILING.format(error=error, command=command, workdir=tmp_path / "w")

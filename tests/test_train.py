@@ -83,7 +83,7 @@ def test_outputs_of_a_run(smoke_config, uninterrupted):
 
 def test_ctrl_c_then_resume_equals_uninterrupted(smoke_config, built, uninterrupted, tmp_path):
   workdir = str(tmp_path)
-  with pytest.raises(KeyboardInterrupt):
+  with pytest.raises(train.Interrupted):  # the loop's, after which the CLI adds no line
     train.run(smoke_config, workdir, built=_wrap(built, 2, _interrupt), log=quiet)
   assert checkpoint.latest_step(workdir) == 1  # saved on Ctrl-C
   state = train.run(smoke_config, workdir, built=built, log=quiet)
@@ -103,7 +103,7 @@ def _send(sig):
 def test_signal_during_a_call_saves_its_result_then_resume_equals_uninterrupted(
     smoke_config, built, uninterrupted, tmp_path, sig):
   workdir = str(tmp_path)
-  with pytest.raises(KeyboardInterrupt):
+  with pytest.raises(train.Interrupted):  # the loop's, after which the CLI adds no line
     train.run(smoke_config, workdir, built=_wrap(built, 1, _send(sig)), log=quiet)
   assert checkpoint.latest_step(workdir) == 1  # the call in flight finished and was saved
   assert signal.getsignal(sig) is not None and not isinstance(signal.getsignal(sig), train._StopRequest)  # pylint: disable=protected-access
