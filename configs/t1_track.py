@@ -11,8 +11,9 @@ alike against those pushes. It complies from 10 N and comes to rest within 1.06 
 seed it steps in place at zero command rather than stand. From another run's stage 2 (+0.71 m/s), this stage gave
 tracking back with seeds 0 and 1 (+0.53, +0.58; eighty-second and eighty-fourth sessions): the shipped run's gain is
 not the rule. Without the entropy bonus, with zero commands a fifth of the time, with half the KL target or with
-stage 2's σ = 0.15, seed 0 from that stage 2 ended at +0.57 to +0.64 (eighty-fifth session). Run it from the project
-root.
+stage 2's σ = 0.15, seed 0 from that stage 2 ended at +0.57 to +0.64 (eighty-fifth session), and the two best of
+those together at +0.59 to +0.68 (eighty-sixth session). Stage 2 run on instead tracked +0.74 but survived 2-14 % of
+the 80 N pushes, as its start did: the robustness is this stage's. Run it from the project root.
 """
 import ml_collections
 
