@@ -68,12 +68,38 @@ def _check_arrays(path, arrays, metadata):
   missing = sorted(expected - set(arrays))
   if missing:
     raise ValueError(f"{path} lacks the arrays {missing}")
-  bad = sorted(k for k in expected if not np.all(np.isfinite(arrays[k])))
-  if bad:
-    raise ValueError(f"{path} holds non-finite values in {bad}")
   if [list(x) for x in ACTOR_FRAME] != metadata["actor_frame"]:
     raise ValueError(f"{path} was exported for the actor frame {metadata['actor_frame']}; this module builds "
                      f"{[list(x) for x in ACTOR_FRAME]}")
+  shapes, unchained = _shapes(metadata)
+  wrong = unchained + [f"{k} {arrays[k].shape} (expected {shape})" for k, shape in shapes.items()
+                       if arrays[k].shape != shape]
+  if wrong:
+    raise ValueError(f"{path}: array shapes do not fit its metadata's layer sizes, history length and joints: "
+                     f"{wrong}; re-export the policy")
+  bad = sorted(k for k in expected if not np.all(np.isfinite(arrays[k])))
+  if bad:
+    raise ValueError(f"{path} holds non-finite values in {bad}")
+  # A zero std divides the observation into inf; Brax's normalizer never stores one.
+  flat = sorted(k for k in NORMALIZED if not np.all(arrays[f"normalizer/{k}/std"] > 0))
+  if flat:
+    raise ValueError(f"{path}: normalizer std of {flat} is not positive everywhere; re-export the policy")
+
+
+def _shapes(metadata) -> tuple[dict, list]:
+  """({array key: shape} that the layer sizes imply, [layer sizes that do not chain frame -> encoder -> actor])."""
+  frame = sum(size for _, size in ACTOR_FRAME)
+  sizes = metadata["layer_sizes"]
+  ends = {"encoder": (metadata["history_length"] * frame, sizes["encoder"][-1]),
+          "actor": (frame + sizes["encoder"][-1], len(metadata["joint_names"]))}
+  unchained = [f"{name} {sizes[name]} (expected {ends[name][0]} in, {ends[name][1]} out)" for name in NETWORKS
+               if (sizes[name][0], sizes[name][-1]) != ends[name]]
+  shapes = {f"normalizer/{k}/{s}": (n,) for k, n in (("actor", frame), ("history", ends["encoder"][0]))
+            for s in ("mean", "std")}
+  for name in NETWORKS:
+    for i, (n_in, n_out) in enumerate(zip(sizes[name], sizes[name][1:])):
+      shapes[f"{name}/hidden_{i}/kernel"], shapes[f"{name}/hidden_{i}/bias"] = (n_in, n_out), (n_out,)
+  return shapes, unchained
 
 
 def _layers(arrays, name, n_layers):

@@ -58,10 +58,12 @@ def step_fn(env):
 
 @pytest.fixture(scope="session")
 def rewrite_export():
-  """Writes a copy of an export to `out` without the `drop` entries and with `metadata(meta)` as its metadata."""
-  def rewrite(path, out, drop=(), metadata=None):
+  """Writes a copy of an export to `out` without the `drop` entries, with the `replace` arrays ({key: array}) and
+  with `metadata(meta)` as its metadata."""
+  def rewrite(path, out, drop=(), metadata=None, replace=None):
     with np.load(path) as npz:
       arrays = {k: npz[k] for k in npz.files if k not in drop}
+    arrays.update(replace or {})
     if metadata is not None:
       arrays["metadata"] = np.asarray(json.dumps(metadata(json.loads(str(arrays["metadata"])))))
     np.savez(out, **arrays)

@@ -261,6 +261,24 @@ def test_bad_files(exported, rewrite_export, tmp_path):
     export.load_params(rewrite_export(exported, tmp_path / "no_actor.npz", drop=("actor/hidden_0/kernel",)))
 
 
+def test_arrays_that_do_not_fit_the_metadata_are_refused_at_load(exported, rewrite_export, tmp_path):
+  with np.load(exported) as npz:
+    kernel, mean, std = npz["actor/hidden_1/kernel"], npz["normalizer/history/mean"], npz["normalizer/actor/std"]
+  # Each would otherwise fail only at the first act(), or broadcast silently (a one-element mean).
+  cases = {
+      "kernel": ({"actor/hidden_1/kernel": kernel[:-1]}, None, "actor/hidden_1/kernel"),
+      "mean": ({"normalizer/history/mean": mean[:1]}, None, "normalizer/history/mean"),
+      "layers": ({}, lambda m: {**m, "history_length": m["history_length"] + 1}, "encoder"),
+      "joints": ({}, lambda m: {**m, "joint_names": m["joint_names"][:-1]}, "actor"),
+  }
+  for name, (replace, metadata, culprit) in cases.items():
+    path = rewrite_export(exported, tmp_path / f"{name}.npz", replace=replace, metadata=metadata)
+    with pytest.raises(ValueError, match=f"do not fit its metadata.*{culprit}"):
+      NumpyPolicy.load(path)
+  with pytest.raises(ValueError, match="normalizer std of \\['actor'\\] is not positive"):
+    NumpyPolicy.load(rewrite_export(exported, tmp_path / "flat.npz", replace={"normalizer/actor/std": 0 * std}))
+
+
 def test_non_finite_params_are_not_exported(params, smoke_config, tmp_path):
   broken = params.replace(actor=jax.tree.map(lambda x: x.at[0].set(jnp.nan), params.actor))
   with pytest.raises(ValueError, match="non-finite"):
