@@ -54,6 +54,12 @@ def load_arrays(path) -> tuple[dict, dict]:
   missing = [k for k in METADATA_KEYS if k not in metadata]
   if missing:
     raise ValueError(f"{path}: metadata lacks {missing}")
+  sizes = metadata["layer_sizes"]
+  if not (isinstance(sizes, dict) and all(
+      isinstance(sizes.get(n), list) and len(sizes[n]) >= 2 and all(isinstance(k, int) and k > 0 for k in sizes[n])
+      for n in NETWORKS)):
+    raise ValueError(f"{path}: metadata layer_sizes must map {list(NETWORKS)} to [input, ..., output] sizes, got "
+                     f"{sizes!r}; re-export the policy")
   if metadata["activation"] not in ACTIVATIONS:
     raise ValueError(f"{path}: unknown activation {metadata['activation']!r}; known: {sorted(ACTIVATIONS)}")
   _check_arrays(path, arrays, metadata)

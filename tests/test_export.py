@@ -275,6 +275,8 @@ def test_arrays_that_do_not_fit_the_metadata_are_refused_at_load(exported, rewri
     path = rewrite_export(exported, tmp_path / f"{name}.npz", replace=replace, metadata=metadata)
     with pytest.raises(ValueError, match=f"do not fit its metadata.*{culprit}"):
       NumpyPolicy.load(path)
+  with pytest.raises(ValueError, match="layer_sizes must map"):
+    NumpyPolicy.load(rewrite_export(exported, tmp_path / "sizes.npz", metadata=lambda m: {**m, "layer_sizes": {}}))
   with pytest.raises(ValueError, match="normalizer std of \\['actor'\\] is not positive"):
     NumpyPolicy.load(rewrite_export(exported, tmp_path / "flat.npz", replace={"normalizer/actor/std": 0 * std}))
 
