@@ -39,7 +39,7 @@ import numpy as np
 from flax import struct
 from scipy import stats
 
-from mjx_morl import evaluation_plots, networks, pareto, preferences
+from mjx_morl import cli, evaluation_plots, networks, pareto, preferences
 from mjx_morl.envs.t1 import T1Env
 
 PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance", "release", "standing")
@@ -741,12 +741,15 @@ def main(argv=None) -> None:
   parser.add_argument("--step_in_place", action="store_true",
                       help="run the gait clock at zero command too (policy and baseline), instead of standing")
   args = parser.parse_args(argv)
-  policy = load_policy(args.workdir or args.policy)
-  baseline = load_policy(args.baseline, name=None) if args.baseline else None
-  if args.step_in_place:
-    policy, baseline = stepping_in_place(policy), baseline and stepping_in_place(baseline)
-  report = run_protocol(args.protocol, policy, baseline, trials=args.trials, magnitudes=args.magnitudes,
-                        duration_s=args.duration_s, steady_s=args.steady_s, seed=args.seed)
+  # Orbax, imported here as in load_policy: a workdir's restore raises its CheckpointError.
+  from mjx_morl import checkpoint  # pylint: disable=import-outside-toplevel
+  with cli.reporting_bad_input(parser, checkpoint.CheckpointError):
+    policy = load_policy(args.workdir or args.policy)
+    baseline = load_policy(args.baseline, name=None) if args.baseline else None
+    if args.step_in_place:
+      policy, baseline = stepping_in_place(policy), baseline and stepping_in_place(baseline)
+    report = run_protocol(args.protocol, policy, baseline, trials=args.trials, magnitudes=args.magnitudes,
+                          duration_s=args.duration_s, steady_s=args.steady_s, seed=args.seed)
   out = args.out or f"eval/{policy.name}"
   for path in write_report(report, out):
     print(path)

@@ -17,7 +17,7 @@ import ml_collections
 import numpy as np
 
 from mjx_morl import config as config_lib
-from mjx_morl import inference, networks, preferences, rewards
+from mjx_morl import cli, inference, networks, preferences, rewards
 from mjx_morl.envs import t1
 
 
@@ -135,8 +135,9 @@ def main(argv=None):
   args = parser.parse_args(argv)
   # checkpoint pulls in Orbax; only this command needs it, not the loaders above.
   from mjx_morl import checkpoint  # pylint: disable=import-outside-toplevel
-  config, params = checkpoint.restore_policy(args.workdir, step=args.step)
-  meta = export_policy(config, params, args.out)
+  with cli.reporting_bad_input(parser, checkpoint.CheckpointError):
+    config, params = checkpoint.restore_policy(args.workdir, step=args.step)
+    meta = export_policy(config, params, args.out)
   print(f"Wrote {args.out}: encoder {meta['layer_sizes']['encoder']}, actor {meta['layer_sizes']['actor']}, "
         f"history {meta['history_length']} frames, {len(meta['joint_names'])} joints")
 

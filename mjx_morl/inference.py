@@ -229,5 +229,5 @@ def _checked(inputs: dict) -> dict:
 def _check_preference(w: np.ndarray) -> None:
   w_c, w_f, w_r = w
   if min(w_c, w_f, w_r) < 0 or abs(w_c + w_f - 2.0) > PREFERENCE_TOLERANCE:
-    raise ValueError(f"preference (w_c, w_f, w_r) = {tuple(w)} is off the simplex: need w_c, w_f, w_r >= 0 and "
+    raise ValueError(f"preference (w_c, w_f, w_r) = {tuple(map(float, w))} is off the simplex: need w_c, w_f, w_r >= 0 and "
                      f"w_c + w_f = 2 (within {PREFERENCE_TOLERANCE})")

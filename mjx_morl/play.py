@@ -18,7 +18,7 @@ import mujoco
 import mujoco.viewer
 import numpy as np
 
-from mjx_morl import robot, sim2sim
+from mjx_morl import cli, robot, sim2sim
 from mjx_morl.inference import NumpyPolicy
 
 # GLFW key codes, as the viewer's key_callback receives them.
@@ -143,10 +143,11 @@ def main(argv=None):
                       help="run the gait clock at zero command too, so a pull can lead the robot (for a "
                            "policy trained standing; one trained stepping in place does so anyway)")
   args = parser.parse_args(argv)
-  policy = NumpyPolicy.load(args.policy)
-  if args.step_in_place:
-    policy.stand_when_still = False
-  play(policy, sim2sim.choose_preference(policy, args.preference), args.terrain)
+  with cli.reporting_bad_input(parser):
+    policy = NumpyPolicy.load(args.policy)
+    if args.step_in_place:
+      policy.stand_when_still = False
+    play(policy, sim2sim.choose_preference(policy, args.preference), args.terrain)
 
 
 if __name__ == "__main__":

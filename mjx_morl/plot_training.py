@@ -13,6 +13,8 @@ import pathlib
 import numpy as np
 from matplotlib.figure import Figure
 
+from mjx_morl import cli
+
 PANELS = (  # (metrics.jsonl key, panel title, y scale)
     ("reward/total", "total reward", "linear"),
     ("objective/command", "tracking reward", "linear"),
@@ -52,7 +54,7 @@ def plot(runs: dict, alpha: float = 0.05) -> Figure:
   for name, metrics in runs.items():
     missing = [k for k, _, _ in PANELS if k not in metrics or not np.any(np.isfinite(metrics[k]))]
     if missing:
-      raise KeyError(f"run {name!r} has no values for {missing} (keys present: {sorted(metrics)})")
+      raise ValueError(f"run {name!r} has no values for {missing} (keys present: {sorted(metrics)})")
   fig = Figure(figsize=(4 * len(PANELS), 3.6), layout="constrained")
   axes = fig.subplots(1, len(PANELS))
   for n, (name, metrics) in enumerate(runs.items()):
@@ -74,10 +76,11 @@ def main(argv=None) -> None:
   parser.add_argument("--alpha", type=float, default=0.05,
                       help="EMA weight of the newest value (one point per train step: ~1,500 in a 300 M-step run)")
   args = parser.parse_args(argv)
-  runs = {pathlib.Path(d).resolve().name: load_metrics(d) for d in args.dirs}
-  if len(runs) != len(args.dirs):
-    raise ValueError(f"run names (directory names) must be distinct: {args.dirs}")
-  plot(runs, args.alpha).savefig(args.out, dpi=120, bbox_inches="tight")
+  with cli.reporting_bad_input(parser):
+    runs = {pathlib.Path(d).resolve().name: load_metrics(d) for d in args.dirs}
+    if len(runs) != len(args.dirs):
+      raise ValueError(f"run names (directory names) must be distinct: {args.dirs}")
+    plot(runs, args.alpha).savefig(args.out, dpi=120, bbox_inches="tight")
   print(args.out)
 
 

@@ -19,7 +19,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from mjx_morl import robot
+from mjx_morl import cli, robot
 from mjx_morl.inference import NumpyPolicy
 
 GL_BACKENDS = ("egl", "osmesa")  # headless OpenGL, tried in this order unless MUJOCO_GL names one
@@ -326,12 +326,13 @@ def main(argv=None):
                       help="run the gait clock at zero command too, so a pull can lead the robot (for a "
                            "policy trained standing; one trained stepping in place does so anyway)")
   args = parser.parse_args(argv)
-  policy = NumpyPolicy.load(args.policy)
-  if args.step_in_place:
-    policy.stand_when_still = False
-  preference = choose_preference(policy, args.preference)
-  result = run(policy, preference=preference, command=args.command, force=args.force, torque_z=args.torque,
-               seconds=args.seconds, terrain=args.terrain, video=args.video)
+  with cli.reporting_bad_input(parser):
+    policy = NumpyPolicy.load(args.policy)
+    if args.step_in_place:
+      policy.stand_when_still = False
+    preference = choose_preference(policy, args.preference)
+    result = run(policy, preference=preference, command=args.command, force=args.force, torque_z=args.torque,
+                 seconds=args.seconds, terrain=args.terrain, video=args.video)
   print(report(result, args.command, args.force, args.torque))
   return result
 

@@ -297,6 +297,7 @@ def test_cli_exports_what_restore_policy_returns(params, smoke_config, tmp_path,
     return smoke_config, params
   fake = type(sys)("mjx_morl.checkpoint")
   fake.restore_policy = restore_policy
+  fake.CheckpointError = type("CheckpointError", (RuntimeError,), {})
   monkeypatch.setitem(sys.modules, "mjx_morl.checkpoint", fake)
   monkeypatch.setattr(mjx_morl, "checkpoint", fake, raising=False)
   out = tmp_path / "cli_policy"  # no .npz suffix: written as given

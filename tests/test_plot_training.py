@@ -37,7 +37,7 @@ def test_cli_draws_two_runs(tmp_path):
 
 def test_missing_key_and_empty_file_are_clear_errors(tmp_path):
   _write_run(tmp_path / "a", drop=("loss/reconstruction",))
-  with pytest.raises(KeyError, match="loss/reconstruction"):
+  with pytest.raises(ValueError, match="loss/reconstruction"):
     plot_training.plot({"a": plot_training.load_metrics(tmp_path / "a")})
   (tmp_path / "b").mkdir()
   (tmp_path / "b" / "metrics.jsonl").write_text("")

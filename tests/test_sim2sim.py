@@ -118,6 +118,13 @@ def test_step_in_place_flag_runs_the_gait_clock_at_zero_command(request, monkeyp
   assert seen == [stands]
 
 
+def test_cli_reports_a_value_out_of_range_as_one_fatal_line(exported, capsys):
+  with pytest.raises(SystemExit) as exit_info:
+    sim2sim.main([f"--policy={exported}", "--seconds=-1"])
+  assert exit_info.value.code == 1
+  assert capsys.readouterr().err == "FATAL: seconds must be > 0, got -1.0\n"
+
+
 def test_bad_terrain_and_seconds(exported):
   policy = NumpyPolicy.load(exported)
   with pytest.raises(ValueError, match="terrain"):
