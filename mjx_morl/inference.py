@@ -67,23 +67,19 @@ def load_arrays(path) -> tuple[dict, dict]:
 
 
 def _check_arrays(path, arrays, metadata):
-  expected = {f"normalizer/{k}/{s}" for k in NORMALIZED for s in ("mean", "std")}
-  for name in NETWORKS:
-    expected |= {f"{name}/hidden_{i}/{p}" for i in range(len(metadata["layer_sizes"][name]) - 1)
-                 for p in ("kernel", "bias")}
-  missing = sorted(expected - set(arrays))
+  shapes, unchained = _shapes(metadata)
+  missing = sorted(set(shapes) - set(arrays))
   if missing:
     raise ValueError(f"{path} lacks the arrays {missing}")
   if [list(x) for x in ACTOR_FRAME] != metadata["actor_frame"]:
     raise ValueError(f"{path} was exported for the actor frame {metadata['actor_frame']}; this module builds "
                      f"{[list(x) for x in ACTOR_FRAME]}")
-  shapes, unchained = _shapes(metadata)
   wrong = unchained + [f"{k} {arrays[k].shape} (expected {shape})" for k, shape in shapes.items()
                        if arrays[k].shape != shape]
   if wrong:
     raise ValueError(f"{path}: array shapes do not fit its metadata's layer sizes, history length and joints: "
                      f"{wrong}; re-export the policy")
-  bad = sorted(k for k in expected if not np.all(np.isfinite(arrays[k])))
+  bad = sorted(k for k in shapes if not np.all(np.isfinite(arrays[k])))
   if bad:
     raise ValueError(f"{path} holds non-finite values in {bad}")
   # A zero std divides the observation into inf; Brax's normalizer never stores one.
@@ -93,7 +89,8 @@ def _check_arrays(path, arrays, metadata):
 
 
 def _shapes(metadata) -> tuple[dict, list]:
-  """({array key: shape} that the layer sizes imply, [layer sizes that do not chain frame -> encoder -> actor])."""
+  """({key of every array an export holds: its shape from the layer sizes}, [layer sizes that do not chain frame ->
+  encoder -> actor])."""
   frame = sum(size for _, size in ACTOR_FRAME)
   sizes = metadata["layer_sizes"]
   ends = {"encoder": (metadata["history_length"] * frame, sizes["encoder"][-1]),
@@ -229,5 +226,5 @@ def _checked(inputs: dict) -> dict:
 def _check_preference(w: np.ndarray) -> None:
   w_c, w_f, w_r = w
   if min(w_c, w_f, w_r) < 0 or abs(w_c + w_f - 2.0) > PREFERENCE_TOLERANCE:
-    raise ValueError(f"preference (w_c, w_f, w_r) = {tuple(map(float, w))} is off the simplex: need w_c, w_f, w_r >= 0 and "
-                     f"w_c + w_f = 2 (within {PREFERENCE_TOLERANCE})")
+    raise ValueError(f"preference (w_c, w_f, w_r) = {tuple(map(float, w))} is off the simplex: need w_c, w_f, "
+                     f"w_r >= 0 and w_c + w_f = 2 (within {PREFERENCE_TOLERANCE})")

@@ -18,4 +18,3 @@ def test_a_missing_file_is_one_fatal_line(main, argv, message, tmp_path, capsys)
   assert exit_info.value.code == 1
   err = capsys.readouterr().err
   assert err.startswith("FATAL: ") and message.format(tmp=tmp_path) in err and "Traceback" not in err
-
