@@ -136,6 +136,9 @@ def get_config() -> ml_collections.ConfigDict:
       value_learning_rate=1e-3,  # critic and decoder: fixed, outside the KL schedule (see mjx_morl/ppo.py)
       discounting=0.99, gae_lambda=0.95, clipping_epsilon=0.2, entropy_cost=0.01, value_loss_coef=1.0,
       max_grad_norm=1.0, reconstruction_coef=1.0, force_reconstruction_coef=1.0,
+      # Train steps at the start of a run in which only the critic and decoder learn: a run seeded by
+      # run.init_policy starts with a fresh critic, whose advantages are noise until it fits the seeded policy.
+      critic_warmup_steps=0,
   ))
 
   c.run = ml_collections.ConfigDict(dict(

@@ -126,6 +126,8 @@ def validate(cfg: ml_collections.ConfigDict, num_devices: int) -> None:
   if p.learning_rate <= 0 or p.value_learning_rate <= 0:
     errors.append(f"ppo.learning_rate and ppo.value_learning_rate must be > 0, got {p.learning_rate} and "
                   f"{p.value_learning_rate}")
+  if p.critic_warmup_steps < 0:
+    errors.append(f"ppo.critic_warmup_steps must be >= 0, got {p.critic_warmup_steps}")
   if p.lr_schedule not in ("fixed", "adaptive_kl"):
     errors.append(f"ppo.lr_schedule must be 'fixed' or 'adaptive_kl', got {p.lr_schedule!r}")
   if cfg.reward.only_positive and cfg.network.vector_critic:

@@ -192,6 +192,47 @@ def placed_shapes(template, sharding):
                       template, sharding)
 
 
+def make_sgd(ppo_cfg, nets: networks.Networks, optimizer: optax.GradientTransformation) -> Callable:
+  """Returns sgd(trainable, opt_state, lr, normalizer, samples, key, warming_up) -> (trainable, opt_state, lr,
+  metrics): `ppo_cfg.num_updates_per_batch` epochs over `num_minibatches` shuffled minibatches of `samples`
+  ([N, ...]), metrics averaged. `lr` is the policy's learning rate, adapted per minibatch by the KL schedule.
+  While `warming_up` (a bool array) only the critic and decoder learn.
+  """
+  p = ppo_cfg
+  loss = lambda trainable, normalizer, samples: ppo_loss(
+      trainable.replace(normalizer=normalizer), nets, samples, clipping_epsilon=p.clipping_epsilon,
+      entropy_cost=p.entropy_cost, value_loss_coef=p.value_loss_coef, reconstruction_coef=p.reconstruction_coef,
+      force_reconstruction_coef=p.force_reconstruction_coef)
+  grad_fn = jax.value_and_grad(loss, has_aux=True)
+  next_lr = ((lambda lr, kl: adaptive_kl_learning_rate(lr, kl, p.desired_kl)) if p.lr_schedule == "adaptive_kl"
+             else (lambda lr, kl: lr))
+
+  def minibatch_step(carry, samples: Samples):
+    trainable, opt_state, lr, normalizer, warming_up = carry
+    (_, metrics), grads = grad_fn(trainable, normalizer, samples)
+    # While the critic warms up the policy's learning rate is 0 (Adam's step is then exactly 0) and the KL
+    # schedule holds still: an unmoved policy's KL of 0 would otherwise raise the rate to its ceiling.
+    policy_lr = jnp.where(warming_up, 0.0, lr)
+    updates, opt_state = optimizer.update(grads, _with_learning_rate(opt_state, policy_lr), trainable)
+    trainable = optax.apply_updates(trainable, updates)
+    lr = jnp.where(warming_up, lr, next_lr(lr, metrics["train/approx_kl"]))
+    return (trainable, opt_state, lr, normalizer, warming_up), metrics
+
+  def sgd(trainable, opt_state, lr, normalizer, samples: Samples, key, warming_up):
+    size = samples.action.shape[0]
+
+    def one_epoch(carry, key):
+      perm = jax.random.permutation(key, size)
+      shuffled = jax.tree.map(lambda x: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), samples)
+      return jax.lax.scan(minibatch_step, carry, shuffled)
+
+    (trainable, opt_state, lr, *_), metrics = jax.lax.scan(
+        one_epoch, (trainable, opt_state, lr, normalizer, warming_up), jax.random.split(key, p.num_updates_per_batch))
+    return trainable, opt_state, lr, jax.tree.map(jnp.mean, metrics)
+
+  return sgd
+
+
 def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh | None = None):
   """Returns (init_fn(rng) -> TrainState, train_step(TrainState) -> (TrainState, metrics)).
 
@@ -202,13 +243,7 @@ def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh |
   p = config.ppo
   optimizer = make_optimizer(p)
   per_step = config.num_envs * p.unroll_length
-  loss = lambda trainable, normalizer, samples: ppo_loss(
-      trainable.replace(normalizer=normalizer), nets, samples, clipping_epsilon=p.clipping_epsilon,
-      entropy_cost=p.entropy_cost, value_loss_coef=p.value_loss_coef, reconstruction_coef=p.reconstruction_coef,
-      force_reconstruction_coef=p.force_reconstruction_coef)
-  grad_fn = jax.value_and_grad(loss, has_aux=True)
-  next_lr = ((lambda lr, kl: adaptive_kl_learning_rate(lr, kl, p.desired_kl)) if p.lr_schedule == "adaptive_kl"
-             else (lambda lr, kl: lr))
+  sgd = make_sgd(p, nets, optimizer)
   targets = (_vector_targets if config.network.vector_critic
              else functools.partial(_scalar_targets, only_positive=config.reward.only_positive,
                                     signed_when_still=config.reward.signed_when_still))
@@ -225,25 +260,6 @@ def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh |
   sharding = state_sharding(jax.eval_shape(init, jax.random.PRNGKey(0)), mesh)
   init_fn = jax.jit(init, out_shardings=sharding)
 
-  def minibatch_step(carry, samples: Samples):
-    trainable, opt_state, lr, normalizer = carry
-    (_, metrics), grads = grad_fn(trainable, normalizer, samples)
-    updates, opt_state = optimizer.update(grads, _with_learning_rate(opt_state, lr), trainable)
-    trainable = optax.apply_updates(trainable, updates)
-    return (trainable, opt_state, next_lr(lr, metrics["train/approx_kl"]), normalizer), metrics
-
-  def sgd(state: TrainState, samples: Samples, key):
-    """num_updates_per_batch epochs over num_minibatches shuffled minibatches; metrics averaged."""
-    def one_epoch(carry, key):
-      perm = jax.random.permutation(key, per_step)
-      shuffled = jax.tree.map(lambda x: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), samples)
-      return jax.lax.scan(minibatch_step, carry, shuffled)
-
-    carry = (_trainable(state.params), state.opt_state, state.learning_rate, state.params.normalizer)
-    (trainable, opt_state, lr, _), metrics = jax.lax.scan(
-        one_epoch, carry, jax.random.split(key, p.num_updates_per_batch))
-    return trainable, opt_state, lr, jax.tree.map(jnp.mean, metrics)
-
   def train_step(state: TrainState):
     k_rollout, k_sgd, k_next = jax.random.split(state.rng, 3)
     # ------------------------------------------------------------------ curriculum (written into the envs)
@@ -259,7 +275,9 @@ def make_train_step(config, env: t1.T1Env, nets: networks.Networks, mesh: Mesh |
     samples = Samples(obs=jax.tree.map(flat, data.obs), action=flat(data.action), log_prob=flat(data.log_prob),
                       advantage=flat(combine(advantage)), target_value=flat(returns))
     # ------------------------------------------------------------------ SGD: epochs x minibatches
-    trainable, opt_state, lr, loss_metrics = sgd(state, samples, k_sgd)
+    trainable, opt_state, lr, loss_metrics = sgd(
+        _trainable(state.params), state.opt_state, state.learning_rate, state.params.normalizer, samples, k_sgd,
+        state.iteration < p.critic_warmup_steps)
     # ------------------------------------------------------------------ normalizer (after SGD, see module doc)
     normalizer = running_statistics.update(state.params.normalizer, data.obs, std_min_value=NORMALIZER_STD_MIN)
     params = trainable.replace(normalizer=normalizer)

@@ -38,6 +38,7 @@ def test_unknown_override_key_names_the_valid_keys():
     (dict(network=dict(vector_critic=True)), 1, "only_positive=False"),
     (dict(reward=dict(only_positive=False, signed_when_still=True)), 1, "signed_when_still"),
     (dict(run=dict(stop_at_env_steps=-1)), 1, "stop_at_env_steps must be >= 0"),
+    (dict(ppo=dict(critic_warmup_steps=-1)), 1, "critic_warmup_steps must be >= 0"),
 ])
 def test_sizes_that_do_not_divide_say_what_to_change(changes, devices, expected):
   cfg = config_lib.load(SMOKE)

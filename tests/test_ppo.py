@@ -137,6 +137,33 @@ def test_reconstruction_loss_falls_on_fixed_batch(smoke_config, env):
   assert float(after["loss/force_reconstruction"]) < 0.3 * float(before["loss/force_reconstruction"])
 
 
+def test_critic_warmup_moves_only_the_critic_and_decoder_and_holds_the_kl_schedule(smoke_config, env):
+  # A warm-started run's fresh critic gives noise for advantages; while it warms up the seeded policy must not move.
+  c = smoke_config
+  nets = networks.make_networks(c.network, env.observation_size, env.action_size, env.num_objectives)
+  params = networks.init_params(nets, jax.random.PRNGKey(1), env.observation_size, env.action_size)
+  n, keys = c.num_envs * c.ppo.unroll_length, jax.random.split(jax.random.PRNGKey(2), 4)
+  history = jax.random.normal(keys[0], (n, env.observation_size["history"]))
+  samples = ppo.Samples(
+      obs={"actor": jax.random.normal(keys[1], (n, t1.ACTOR_SIZE)), "history": history,
+           "privileged": history[:, :t1.PRIVILEGED_SIZE]},
+      action=jax.random.normal(keys[3], (n, env.action_size)), log_prob=jnp.zeros(n),
+      advantage=jax.random.normal(keys[2], (n,)), target_value=jnp.ones((n, 1)))
+  optimizer = ppo.make_optimizer(c.ppo)
+  sgd = jax.jit(ppo.make_sgd(c.ppo, nets, optimizer))
+  trainable, lr = ppo._trainable(params), jnp.float32(1e-3)
+  for warming_up in (True, False):
+    after, _, next_lr, metrics = sgd(trainable, optimizer.init(trainable), lr, params.normalizer, samples,
+                                     jax.random.PRNGKey(3), jnp.asarray(warming_up))
+    assert np.isfinite(float(metrics["loss/value"]))
+    for name, group in ppo.PARAM_GROUPS.items():
+      moved = jax.tree.reduce(lambda a, b: a or b, jax.tree.map(lambda x, y: not np.array_equal(x, y),
+                                                                getattr(trainable, name), getattr(after, name)))
+      assert moved == (group == "value" or not warming_up), (warming_up, name)
+    # Unmoved, the policy's KL is 0: the schedule would raise the rate at every minibatch.
+    assert (float(next_lr) == pytest.approx(1e-3)) == warming_up, (warming_up, float(next_lr))
+
+
 @pytest.fixture(scope="module")
 def one_step(fresh_jax_caches, smoke_config):
   """(state before, state after, metrics) of one compiled train step from seed 0, as train.py builds it."""
