@@ -13,7 +13,10 @@ tracking back with seeds 0 and 1 (+0.53, +0.58; eighty-second and eighty-fourth 
 not the rule. Without the entropy bonus, with zero commands a fifth of the time, with half the KL target or with
 stage 2's σ = 0.15, seed 0 from that stage 2 ended at +0.57 to +0.64 (eighty-fifth session), and the two best of
 those together at +0.59 to +0.68 (eighty-sixth session). Stage 2 run on instead tracked +0.74 but survived 2-14 % of
-the 80 N pushes, as its start did: the robustness is this stage's. Run it from the project root.
+the 80 N pushes, as its start did: the robustness is this stage's. Tracking is not traded slowly: it falls to
+about 0 m/s by 20 M env steps and comes back, while the robustness is mostly there by then (eighty-seventh
+session); holding the actor for the critic's first 20 train steps (`ppo.critic_warmup_steps`) made the fall
+shallower, +0.14 instead of −0.01 m/s at 19.7 M (eighty-eighth). Run it from the project root.
 """
 import ml_collections
 

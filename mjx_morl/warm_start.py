@@ -3,7 +3,8 @@
 The export holds the deployed part and, in its metadata, the exploration noise its run ended with: a run
 seeded with it explores as the export's run ended, instead of from `network.init_noise_std` (0.5: the seeded
 policy's objectives fall to those of an untrained stage, docs/RESULTS.md, forty-ninth session). Exports
-written before they held it leave the noise fresh. The critic, decoder and optimizer start fresh.
+written before they held it leave the noise fresh. The critic, decoder and optimizer start fresh;
+`ppo.critic_warmup_steps` holds the actor still while the critic first fits it (mjx_morl/ppo.py).
 
 The normalizer needs care. Brax keeps one sample count for all observation keys, and the export has no
 privileged statistics. With a small count, the first updates would replace the exported statistics and shift
