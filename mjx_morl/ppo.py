@@ -207,27 +207,27 @@ def make_sgd(ppo_cfg, nets: networks.Networks, optimizer: optax.GradientTransfor
   next_lr = ((lambda lr, kl: adaptive_kl_learning_rate(lr, kl, p.desired_kl)) if p.lr_schedule == "adaptive_kl"
              else (lambda lr, kl: lr))
 
-  def minibatch_step(carry, samples: Samples):
-    trainable, opt_state, lr, normalizer, warming_up = carry
-    (_, metrics), grads = grad_fn(trainable, normalizer, samples)
-    # While the critic warms up the policy's learning rate is 0 (Adam's step is then exactly 0) and the KL
-    # schedule holds still: an unmoved policy's KL of 0 would otherwise raise the rate to its ceiling.
-    policy_lr = jnp.where(warming_up, 0.0, lr)
-    updates, opt_state = optimizer.update(grads, _with_learning_rate(opt_state, policy_lr), trainable)
-    trainable = optax.apply_updates(trainable, updates)
-    lr = jnp.where(warming_up, lr, next_lr(lr, metrics["train/approx_kl"]))
-    return (trainable, opt_state, lr, normalizer, warming_up), metrics
-
   def sgd(trainable, opt_state, lr, normalizer, samples: Samples, key, warming_up):
     size = samples.action.shape[0]
+
+    def minibatch_step(carry, minibatch: Samples):
+      trainable, opt_state, lr = carry
+      (_, metrics), grads = grad_fn(trainable, normalizer, minibatch)
+      # While the critic warms up the policy's learning rate is 0 (Adam's step is then exactly 0) and the KL
+      # schedule holds still: an unmoved policy's KL of 0 would otherwise raise the rate to its ceiling.
+      policy_lr = jnp.where(warming_up, 0.0, lr)
+      updates, opt_state = optimizer.update(grads, _with_learning_rate(opt_state, policy_lr), trainable)
+      trainable = optax.apply_updates(trainable, updates)
+      lr = jnp.where(warming_up, lr, next_lr(lr, metrics["train/approx_kl"]))
+      return (trainable, opt_state, lr), metrics
 
     def one_epoch(carry, key):
       perm = jax.random.permutation(key, size)
       shuffled = jax.tree.map(lambda x: x[perm].reshape((p.num_minibatches, -1) + x.shape[1:]), samples)
       return jax.lax.scan(minibatch_step, carry, shuffled)
 
-    (trainable, opt_state, lr, *_), metrics = jax.lax.scan(
-        one_epoch, (trainable, opt_state, lr, normalizer, warming_up), jax.random.split(key, p.num_updates_per_batch))
+    (trainable, opt_state, lr), metrics = jax.lax.scan(
+        one_epoch, (trainable, opt_state, lr), jax.random.split(key, p.num_updates_per_batch))
     return trainable, opt_state, lr, jax.tree.map(jnp.mean, metrics)
 
   return sgd
