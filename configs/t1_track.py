@@ -16,7 +16,9 @@ those together at +0.59 to +0.68 (eighty-sixth session). Stage 2 run on instead 
 the 80 N pushes, as its start did: the robustness is this stage's. Tracking is not traded slowly: it falls to
 about 0 m/s by 20 M env steps and comes back, while the robustness is mostly there by then (eighty-seventh
 session); holding the actor for the critic's first 20 train steps (`ppo.critic_warmup_steps`) made the fall
-shallower, +0.14 instead of −0.01 m/s at 19.7 M (eighty-eighth). Run it from the project root.
+shallower, +0.14 instead of −0.01 m/s at 19.7 M (eighty-eighth); 40 such steps ended at +0.83 with seed 0 and +0.73
+with seed 1 (`configs/t1_track_critic_warmup.py`, eighty-ninth), within the seeds' spread, so this stage keeps none.
+Run it from the project root.
 """
 import ml_collections
 
