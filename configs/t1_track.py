@@ -16,9 +16,10 @@ those together at +0.59 to +0.68 (eighty-sixth session). Stage 2 run on instead 
 the 80 N pushes, as its start did: the robustness is this stage's. Tracking is not traded slowly: it falls to
 about 0 m/s by 20 M env steps and comes back, while the robustness is mostly there by then (eighty-seventh
 session); holding the actor for the critic's first 20 train steps (`ppo.critic_warmup_steps`) made the fall
-shallower, +0.14 instead of −0.01 m/s at 19.7 M (eighty-eighth); 40 such steps ended at +0.83 with seed 0 and +0.73
-with seed 1 (`configs/t1_track_critic_warmup.py`, eighty-ninth), within the seeds' spread, so this stage keeps none.
-Run it from the project root.
+shallower, +0.14 instead of −0.01 m/s at 19.7 M (eighty-eighth); 40 such steps ended at +0.83 / +0.73 / +0.82 /
++0.78 m/s with seeds 0–3, but along the start direction at +0.74 / +0.73 / +0.51 / +0.48, turning away from the
+pull, where this stage makes +0.65 (the main policy; −0.36 rad of turn) and +0.72 / +0.60 with seeds 2 and 3
+(eighty-ninth and ninetieth sessions), so this stage keeps none. Run it from the project root.
 """
 import ml_collections
 

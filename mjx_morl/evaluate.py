@@ -16,7 +16,10 @@ A policy is always fed the preference it was trained for when its config is not 
 (2, 0, 1), SORL: (1, 1, 1), fixed: `env.fixed_preference`), so a sweep over preferences collapses to one point.
 
 Measured per step, as the env reports them: the base velocity (v_x, v_y, w_z) in the heading frame (unfiltered),
-the motor torque (mean over the step's physics substeps) and falls (trunk below `env.terminate_height`).
+the motor torque (mean over the step's physics substeps) and falls (trunk below `env.terminate_height`); and the
+trunk's heading. Forces are held in the world frame, so a robot that turns away from a pull meets less of it along
+its heading: the velocity rows also give the heading (relative to the trial's first step) and the planar velocity in
+that first step's frame (the world frame: evaluation envs start facing +x), averaged over the steady window.
 
 Pareto points are maximized objectives: (-MSE_c, -MSE_f) of one trial for the velocity protocols, where MSE_c is the
 mean over the steady window of the squared error to the command and MSE_f the same to the force-equivalent velocity
@@ -79,6 +82,7 @@ class Trace:
   torque: jax.Array  # [T, B, 12] N m, motor torque of each step (mean over its substeps)
   fall: jax.Array  # [T, B] 1.0 where the robot is down (or the physics diverged) after the step
   feet_down: jax.Array  # [T, B] 1.0 where both feet touch the ground after the step
+  yaw: jax.Array  # [T, B] rad, the trunk's heading in the world frame after the step, in (-pi, pi]
 
 
 # ------------------------------------------------------------------------------------------- loading
@@ -169,10 +173,18 @@ class Evaluator:
       state = jax.vmap(env.step)(state, action)
       fall = jnp.maximum(state.metrics["env/fall"], state.metrics["env/nan"])
       feet_down = jnp.min(jax.vmap(env.feet_contact)(state.data), axis=-1)
-      return state, Trace(velocity=state.velocity, torque=state.torque, fall=fall, feet_down=feet_down)
+      yaw = trunk_yaw(state.data.qpos[:, 3:7])  # the free joint's quaternion
+      return state, Trace(velocity=state.velocity, torque=state.torque, fall=fall, feet_down=feet_down, yaw=yaw)
 
     _, trace = jax.lax.scan(step, state, schedule)
     return trace
+
+
+def trunk_yaw(quat: jax.Array) -> jax.Array:
+  """[...] heading (rad) of unit quaternions [..., 4] (w, x, y, z): the angle of the body x axis in the ground plane,
+  as the env's heading frame."""
+  w, x, y, z = (quat[..., i] for i in range(4))
+  return jnp.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def peak_rms_torque(torque: np.ndarray) -> np.ndarray:
@@ -197,15 +209,21 @@ def _steady_window(steps: int, steady_s: float, dt: float) -> slice:
 
 # ---------------------------------------------------------------------------------- trial statistics
 def _velocity_stats(trace: Trace, window: slice, command, target_f, components) -> dict:
-  """Per trial [B]: steady means of the components, MSE to the command and to k F, falls.
+  """Per trial [B]: steady means of the components, MSE to the command and to k F, falls; the steady means of the
+  heading relative to the first step and of the planar velocity in the first step's frame.
 
   Args:
     window: the steady steps. command, target_f: [B, 3]. components: indices of (v_x, v_y, w_z) compared.
   """
   v = trace.velocity[window][..., components]  # [W, B, C]
   mse = lambda target: np.mean(np.sum(np.square(v - np.asarray(target)[None, :, components]), axis=-1), axis=0)
+  heading = np.unwrap(trace.yaw, axis=0)
+  turned = (heading - heading[:1])[window]  # [W, B]
+  cos, sin = np.cos(turned), np.sin(turned)
+  v_x, v_y = trace.velocity[window][..., 0], trace.velocity[window][..., 1]
+  start_frame = np.stack([cos * v_x - sin * v_y, sin * v_x + cos * v_y], axis=-1)  # [W, B, 2]
   return dict(mean=trace.velocity[window].mean(axis=0), mse_command=mse(command), mse_force=mse(target_f),
-              fell=trace.fall.max(axis=0) > 0)
+              fell=trace.fall.max(axis=0) > 0, turned=turned.mean(axis=0), start_frame=start_frame.mean(axis=0))
 
 
 def _front_metrics(condition: str, points: np.ndarray, gaps: np.ndarray) -> dict:
@@ -284,8 +302,10 @@ def _jsonable(x):
 def _row(role, condition, pref, stats, i, **extra) -> dict:
   return dict(policy=role, condition=condition, w_c=float(pref[0]), w_f=float(pref[1]), w_r=float(pref[2]), **extra,
               mean_v_x=float(stats["mean"][i, 0]), mean_v_y=float(stats["mean"][i, 1]),
-              mean_w_z=float(stats["mean"][i, 2]), mse_command=float(stats["mse_command"][i]),
-              mse_force=float(stats["mse_force"][i]), fell=bool(stats["fell"][i]))
+              mean_w_z=float(stats["mean"][i, 2]), mean_heading=float(stats["turned"][i]),
+              mean_v_x_start=float(stats["start_frame"][i, 0]), mean_v_y_start=float(stats["start_frame"][i, 1]),
+              mse_command=float(stats["mse_command"][i]), mse_force=float(stats["mse_force"][i]),
+              fell=bool(stats["fell"][i]))
 
 
 # -------------------------------------------------------------------------------------- trade-off

@@ -207,6 +207,40 @@ def test_fixed_preference_policies_are_fed_their_own(smoke_config):
   np.testing.assert_allclose(evaluate.evaluator(smoke_config).preferences([(0.0, 2.0, 1.0)]), [[0.0, 2.0, 1.0]])
 
 
+def test_trunk_yaw_ignores_pitch_and_roll():
+  def quat(axis, angle):
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * np.asarray(axis, float)])
+
+  def mul(a, b):
+    (w1, x1, y1, z1), (w2, x2, y2, z2) = a, b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+  for yaw in (-3.0, -1.0, 0.0, 0.7, 3.1):
+    q = mul(quat([0, 0, 1], yaw), mul(quat([0, 1, 0], 0.3), quat([1, 0, 0], -0.2)))  # yaw, then pitch, roll
+    np.testing.assert_allclose(float(evaluate.trunk_yaw(jnp.asarray(q))), yaw, atol=1e-6)
+
+
+def test_velocity_stats_follow_a_turning_robot_synthetic():
+  # Trial 0 walks at 1 m/s along its heading and turns at 0.5 rad/s from a heading near pi (so the yaw wraps);
+  # trial 1 walks straight at (0.5, 0.2) m/s facing -x.
+  steps, dt, w = 20, 0.1, 0.5
+  t = np.arange(steps) * dt
+  yaw = np.stack([np.angle(np.exp(1j * (3.0 + w * t))), np.full(steps, np.pi)], axis=1)
+  velocity = np.zeros((steps, 2, 3))
+  velocity[:, 0] = [1.0, 0.0, w]
+  velocity[:, 1] = [0.5, 0.2, 0.0]
+  trace = evaluate.Trace(velocity=velocity, torque=np.zeros((steps, 2, 12)), fall=np.zeros((steps, 2)),
+                         feet_down=np.ones((steps, 2)), yaw=yaw)
+  window = slice(10, steps)
+  stats = evaluate._velocity_stats(trace, window, np.zeros((2, 3)), np.zeros((2, 3)), [0])
+  turned = w * t[window]
+  np.testing.assert_allclose(stats["turned"], [turned.mean(), 0.0], atol=1e-9)
+  np.testing.assert_allclose(stats["start_frame"][0], [np.cos(turned).mean(), np.sin(turned).mean()], atol=1e-9)
+  np.testing.assert_allclose(stats["start_frame"][1], [0.5, 0.2], atol=1e-9)
+  np.testing.assert_allclose(stats["mean"][0], [1.0, 0.0, w])  # the heading-frame means are unchanged
+
+
 def test_peak_rms_torque_synthetic():
   t = np.linspace(0.0, 1.0, 1000, endpoint=False)
   torque = np.zeros((1000, 2, 3))
