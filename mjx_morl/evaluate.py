@@ -223,7 +223,7 @@ def _velocity_stats(trace: Trace, window: slice, command, target_f, components) 
   v_x, v_y = trace.velocity[window][..., 0], trace.velocity[window][..., 1]
   start_frame = np.stack([cos * v_x - sin * v_y, sin * v_x + cos * v_y], axis=-1)  # [W, B, 2]
   return dict(mean=trace.velocity[window].mean(axis=0), mse_command=mse(command), mse_force=mse(target_f),
-              fell=trace.fall.max(axis=0) > 0, turned=turned.mean(axis=0), start_frame=start_frame.mean(axis=0))
+              fell=trace.fall.max(axis=0) > 0, heading=turned.mean(axis=0), start_frame=start_frame.mean(axis=0))
 
 
 def _front_metrics(condition: str, points: np.ndarray, gaps: np.ndarray) -> dict:
@@ -302,7 +302,7 @@ def _jsonable(x):
 def _row(role, condition, pref, stats, i, **extra) -> dict:
   return dict(policy=role, condition=condition, w_c=float(pref[0]), w_f=float(pref[1]), w_r=float(pref[2]), **extra,
               mean_v_x=float(stats["mean"][i, 0]), mean_v_y=float(stats["mean"][i, 1]),
-              mean_w_z=float(stats["mean"][i, 2]), mean_heading=float(stats["turned"][i]),
+              mean_w_z=float(stats["mean"][i, 2]), mean_heading=float(stats["heading"][i]),
               mean_v_x_start=float(stats["start_frame"][i, 0]), mean_v_y_start=float(stats["start_frame"][i, 1]),
               mse_command=float(stats["mse_command"][i]), mse_force=float(stats["mse_force"][i]),
               fell=bool(stats["fell"][i]))
