@@ -130,7 +130,9 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
 
   Returns:
     mean_velocity [3] (v_x, v_y, w_z) of the trunk in the heading frame over the second half of the episode
-    (steady state); force_velocity [3]: k F and k_tau tau_z in the heading frame over the same window (what
+    (steady state); start_velocity [2]: its planar mean in the frame of the first step's heading (the world
+    frame: the robot starts facing +x, along the command), what the ground sees when the robot turns; heading_change:
+    rad turned from the first step to the last; force_velocity [3]: k F and k_tau tau_z in the heading frame over the same window (what
     full compliance would do); tracking_error and compliance_error [3]: |mean_velocity - command| and
     |mean_velocity - force_velocity|; both_feet_down: the fraction of policy steps of that window with both
     feet on the ground (1 for a robot standing still, about the double-support share for one stepping);
@@ -146,7 +148,7 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
   n_steps = int(round(seconds / policy.control_dt))
   recorder = _recorder(model, ids, video, video_size, video_fps, policy.control_dt)
   policy.reset()
-  velocities, force_velocities, both_down, min_height, fall_time = [], [], [], np.inf, None
+  velocities, force_velocities, yaws, both_down, min_height, fall_time = [], [], [], [], np.inf, None
   try:
     for step in range(n_steps):
       data.xfrc_applied[ids.trunk] = wrench
@@ -156,6 +158,7 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
                                  policy.torque_to_yaw_rate * torque_z])
       velocities.append(velocity)
       force_velocities.append(force_velocity)
+      yaws.append(np.arctan2(to_heading[0, 1], to_heading[0, 0]))
       both_down.append(np.all(feet_down(data, ids)))
       if recorder is not None:
         recorder.maybe_add(step, data, _arrows(data, ids, to_heading, command, force_velocity))
@@ -167,16 +170,21 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
   finally:
     if recorder is not None:
       recorder.close()
-  return _summary(velocities, force_velocities, both_down, command, fall_time, min_height, policy.control_dt,
+  return _summary(velocities, force_velocities, yaws, both_down, command, fall_time, min_height, policy.control_dt,
                   video if recorder is not None else None)
 
 
-def _summary(velocities, force_velocities, both_down, command, fall_time, min_height, dt, video) -> dict:
+def _summary(velocities, force_velocities, yaws, both_down, command, fall_time, min_height, dt, video) -> dict:
   window = slice(len(velocities) // 2, None)
   mean_velocity = np.mean(velocities[window], axis=0)
   force_velocity = np.mean(force_velocities[window], axis=0)
+  turned = np.unwrap(yaws) - yaws[0]
+  cos, sin = np.cos(turned[window]), np.sin(turned[window])
+  v = np.asarray(velocities[window])
+  start_velocity = np.mean(np.stack([cos * v[:, 0] - sin * v[:, 1], sin * v[:, 0] + cos * v[:, 1]], axis=-1), axis=0)
   return dict(
-      mean_velocity=mean_velocity, force_velocity=force_velocity,
+      mean_velocity=mean_velocity, start_velocity=start_velocity, heading_change=float(turned[-1]),
+      force_velocity=force_velocity,
       tracking_error=np.abs(mean_velocity - command), compliance_error=np.abs(mean_velocity - force_velocity),
       both_feet_down=float(np.mean(both_down[window])), fell=fall_time is not None, fall_time=fall_time,
       seconds=len(velocities) * dt, min_height=min_height,
@@ -188,6 +196,8 @@ def report(result: dict, command, force, torque_z) -> str:
   lines = [
       f"simulated {result['seconds']:.2f} s; command {f(command)}, force {f(force)} N, torque_z {torque_z:+.2f} N m",
       f"mean velocity (v_x, v_y, w_z), heading frame: {f(result['mean_velocity'])}",
+      f"mean velocity (v_x, v_y), start frame: {f(result['start_velocity'])}; heading turned "
+      f"{result['heading_change']:+.2f} rad ({np.degrees(result['heading_change']):+.0f} deg) in all",
       f"tracking error   |v - command|: {f(result['tracking_error'])}",
       f"compliance error |v - k F|:     {f(result['compliance_error'])}  (k F = {f(result['force_velocity'])})",
       f"both feet on the ground {100 * result['both_feet_down']:.0f} % of the time",

@@ -11,7 +11,7 @@ from mjx_morl import export, networks, play, rewards, sim2sim
 from mjx_morl.envs import t1
 from mjx_morl.inference import NumpyPolicy, load_arrays
 
-FIELDS = {"mean_velocity", "force_velocity", "tracking_error", "compliance_error", "fell", "fall_time", "seconds",
+FIELDS = {"mean_velocity", "start_velocity", "heading_change", "force_velocity", "tracking_error", "compliance_error", "fell", "fall_time", "seconds",
           "min_height", "both_feet_down", "video"}
 
 
@@ -56,6 +56,8 @@ def test_fresh_policy_runs_and_reports(exported):
   for k in ("mean_velocity", "force_velocity", "tracking_error", "compliance_error"):
     assert result[k].shape == (3,) and np.all(np.isfinite(result[k]))
   np.testing.assert_allclose(result["tracking_error"], np.abs(result["mean_velocity"] - command))
+  assert result["start_velocity"].shape == (2,) and np.all(np.isfinite(result["start_velocity"]))
+  assert np.isfinite(result["heading_change"])
   np.testing.assert_allclose(result["compliance_error"], np.abs(result["mean_velocity"] - result["force_velocity"]))
   # k F turns with the heading, so its mean over the window is at most k |F|; k_tau tau_z is frame free.
   assert np.linalg.norm(result["force_velocity"][:2]) <= policy.force_to_velocity * np.linalg.norm(force) + 1e-9
@@ -95,12 +97,25 @@ def test_video(holding_policy, tmp_path):
   assert np.ptp(frames[-1]) > 50  # an image, not a blank buffer
 
 
+def test_summary_follows_a_turning_robot_synthetic():
+  # 1 m/s along the heading while turning at 0.5 rad/s from a heading near pi (the yaw wraps), 20 steps of 0.1 s.
+  t = np.arange(20) * 0.1
+  yaws = list(np.angle(np.exp(1j * (3.0 + 0.5 * t))))
+  velocities = [np.array([1.0, 0.0, 0.5])] * 20
+  result = sim2sim._summary(velocities, [np.zeros(3)] * 20, yaws, [False] * 20, np.array([1.0, 0.0, 0.0]), None,
+                            0.6, 0.1, None)
+  turned = 0.5 * t[10:]
+  np.testing.assert_allclose(result["heading_change"], 0.5 * t[-1], atol=1e-9)
+  np.testing.assert_allclose(result["start_velocity"], [np.cos(turned).mean(), np.sin(turned).mean()], atol=1e-9)
+  np.testing.assert_allclose(result["mean_velocity"], [1.0, 0.0, 0.5])
+
+
 def test_cli_prints_report(exported):
   result = subprocess.run(
       [sys.executable, "-m", "mjx_morl.sim2sim", f"--policy={exported}", "--seconds=0.4", "--force=5,0",
        "--command=0.3,0,0"], capture_output=True, text=True, timeout=120)
   assert result.returncode == 0, result.stderr
-  for text in ("mean velocity", "tracking error", "compliance error", "fall"):
+  for text in ("mean velocity", "start frame", "heading turned", "tracking error", "compliance error", "fall"):
     assert text in result.stdout
 
 
