@@ -42,7 +42,7 @@ import numpy as np
 from flax import struct
 from scipy import stats
 
-from mjx_morl import cli, evaluation_plots, networks, pareto, preferences
+from mjx_morl import cli, evaluation_plots, networks, pareto, preferences, start_frame
 from mjx_morl.envs.t1 import T1Env
 
 PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance", "release", "standing")
@@ -217,13 +217,10 @@ def _velocity_stats(trace: Trace, window: slice, command, target_f, components) 
   """
   v = trace.velocity[window][..., components]  # [W, B, C]
   mse = lambda target: np.mean(np.sum(np.square(v - np.asarray(target)[None, :, components]), axis=-1), axis=0)
-  heading = np.unwrap(trace.yaw, axis=0)
-  turned = (heading - heading[:1])[window]  # [W, B]
-  cos, sin = np.cos(turned), np.sin(turned)
-  v_x, v_y = trace.velocity[window][..., 0], trace.velocity[window][..., 1]
-  start_frame = np.stack([cos * v_x - sin * v_y, sin * v_x + cos * v_y], axis=-1)  # [W, B, 2]
+  turned, planar = start_frame.turn_and_velocity(trace.velocity, trace.yaw)
   return dict(mean=trace.velocity[window].mean(axis=0), mse_command=mse(command), mse_force=mse(target_f),
-              fell=trace.fall.max(axis=0) > 0, heading=turned.mean(axis=0), start_frame=start_frame.mean(axis=0))
+              fell=trace.fall.max(axis=0) > 0, heading=turned[window].mean(axis=0),
+              start_velocity=planar[window].mean(axis=0))
 
 
 def _front_metrics(condition: str, points: np.ndarray, gaps: np.ndarray) -> dict:
@@ -303,7 +300,7 @@ def _row(role, condition, pref, stats, i, **extra) -> dict:
   return dict(policy=role, condition=condition, w_c=float(pref[0]), w_f=float(pref[1]), w_r=float(pref[2]), **extra,
               mean_v_x=float(stats["mean"][i, 0]), mean_v_y=float(stats["mean"][i, 1]),
               mean_w_z=float(stats["mean"][i, 2]), mean_heading=float(stats["heading"][i]),
-              mean_v_x_start=float(stats["start_frame"][i, 0]), mean_v_y_start=float(stats["start_frame"][i, 1]),
+              mean_v_x_start=float(stats["start_velocity"][i, 0]), mean_v_y_start=float(stats["start_velocity"][i, 1]),
               mse_command=float(stats["mse_command"][i]), mse_force=float(stats["mse_force"][i]),
               fell=bool(stats["fell"][i]))
 

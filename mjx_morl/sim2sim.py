@@ -19,7 +19,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from mjx_morl import cli, robot
+from mjx_morl import cli, robot, start_frame
 from mjx_morl.inference import NumpyPolicy
 
 GL_BACKENDS = ("egl", "osmesa")  # headless OpenGL, tried in this order unless MUJOCO_GL names one
@@ -131,13 +131,13 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
   Returns:
     mean_velocity [3] (v_x, v_y, w_z) of the trunk in the heading frame over the second half of the episode
     (steady state); start_velocity [2]: its planar mean in the frame of the first step's heading (the world
-    frame: the robot starts facing +x, along the command), what the ground sees when the robot turns; heading_change:
-    rad turned from the first step to the last; force_velocity [3]: k F and k_tau tau_z in the heading frame over the same window (what
-    full compliance would do); tracking_error and compliance_error [3]: |mean_velocity - command| and
-    |mean_velocity - force_velocity|; both_feet_down: the fraction of policy steps of that window with both
-    feet on the ground (1 for a robot standing still, about the double-support share for one stepping);
-    fell, fall_time (s or None), seconds (simulated), min_height (m), video (path written, or None when no GL
-    backend exists).
+    frame: the robot starts facing +x, along the command), what the ground sees when the robot turns;
+    heading_change: rad turned from the first step to the last; force_velocity [3]: k F and k_tau tau_z in the
+    heading frame over the same window (what full compliance would do); tracking_error and compliance_error [3]:
+    |mean_velocity - command| and |mean_velocity - force_velocity|; both_feet_down: the fraction of policy steps
+    of that window with both feet on the ground (1 for a robot standing still, about the double-support share for
+    one stepping); fell, fall_time (s or None), seconds (simulated), min_height (m), video (path written, or None
+    when no GL backend exists).
   """
   if seconds <= 0:
     raise ValueError(f"seconds must be > 0, got {seconds}")
@@ -178,12 +178,9 @@ def _summary(velocities, force_velocities, yaws, both_down, command, fall_time, 
   window = slice(len(velocities) // 2, None)
   mean_velocity = np.mean(velocities[window], axis=0)
   force_velocity = np.mean(force_velocities[window], axis=0)
-  turned = np.unwrap(yaws) - yaws[0]
-  cos, sin = np.cos(turned[window]), np.sin(turned[window])
-  v = np.asarray(velocities[window])
-  start_velocity = np.mean(np.stack([cos * v[:, 0] - sin * v[:, 1], sin * v[:, 0] + cos * v[:, 1]], axis=-1), axis=0)
+  turned, planar = start_frame.turn_and_velocity(np.asarray(velocities), np.asarray(yaws))
   return dict(
-      mean_velocity=mean_velocity, start_velocity=start_velocity, heading_change=float(turned[-1]),
+      mean_velocity=mean_velocity, start_velocity=planar[window].mean(axis=0), heading_change=float(turned[-1]),
       force_velocity=force_velocity,
       tracking_error=np.abs(mean_velocity - command), compliance_error=np.abs(mean_velocity - force_velocity),
       both_feet_down=float(np.mean(both_down[window])), fell=fall_time is not None, fall_time=fall_time,

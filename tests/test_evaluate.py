@@ -236,8 +236,8 @@ def test_velocity_stats_follow_a_turning_robot_synthetic():
   stats = evaluate._velocity_stats(trace, window, np.zeros((2, 3)), np.zeros((2, 3)), [0])
   turned = w * t[window]
   np.testing.assert_allclose(stats["heading"], [turned.mean(), 0.0], atol=1e-9)
-  np.testing.assert_allclose(stats["start_frame"][0], [np.cos(turned).mean(), np.sin(turned).mean()], atol=1e-9)
-  np.testing.assert_allclose(stats["start_frame"][1], [0.5, 0.2], atol=1e-9)
+  np.testing.assert_allclose(stats["start_velocity"][0], [np.cos(turned).mean(), np.sin(turned).mean()], atol=1e-9)
+  np.testing.assert_allclose(stats["start_velocity"][1], [0.5, 0.2], atol=1e-9)
   np.testing.assert_allclose(stats["mean"][0], [1.0, 0.0, w])  # the heading-frame means are unchanged
 
 

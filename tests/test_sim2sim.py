@@ -11,8 +11,8 @@ from mjx_morl import export, networks, play, rewards, sim2sim
 from mjx_morl.envs import t1
 from mjx_morl.inference import NumpyPolicy, load_arrays
 
-FIELDS = {"mean_velocity", "start_velocity", "heading_change", "force_velocity", "tracking_error", "compliance_error", "fell", "fall_time", "seconds",
-          "min_height", "both_feet_down", "video"}
+FIELDS = {"mean_velocity", "start_velocity", "heading_change", "force_velocity", "tracking_error", "compliance_error",
+          "fell", "fall_time", "seconds", "min_height", "both_feet_down", "video"}
 
 
 def _export_fresh(c, path):
