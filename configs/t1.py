@@ -71,6 +71,9 @@ def get_config() -> ml_collections.ConfigDict:
       tracking_sigma=0.25,
       velocity_filter=0.1,  # EMA weight of the newest base velocity in the tracking terms
       yaw_tracking_weight=0.5,  # yaw term relative to the planar one inside r_c and r_f
+      # (rad/s)²: the yaw term's own kernel width, so a slow turn can cost more than tracking_sigma would make it.
+      # 0: tracking_sigma's.
+      yaw_tracking_sigma=0.0,
       base_height_target=0.66,
       feet_distance_ref=0.2,
       swing_period=0.2,

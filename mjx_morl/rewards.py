@@ -16,17 +16,19 @@ from mjx_morl import perturbations
 OBJECTIVES = ("command", "force", "regularization")
 
 
-def velocity_kernel(velocity: jax.Array, target: jax.Array, sigma: float, yaw_weight: float) -> jax.Array:
+def velocity_kernel(velocity: jax.Array, target: jax.Array, sigma: float, yaw_weight: float,
+                    yaw_sigma: float) -> jax.Array:
   """Tracking kernel in [0, 1]; 1 exactly when velocity == target.
 
   Args:
     velocity: [3] (v_x, v_y, w_z) in the heading frame (m/s, rad/s).
     target: [3] the same quantities to match.
-    sigma: kernel width (squared units).
+    sigma: planar kernel width (m²/s²).
     yaw_weight: weight of the yaw kernel relative to the planar one.
+    yaw_sigma: yaw kernel width (rad²/s²).
   """
   planar = jnp.exp(-jnp.sum(jnp.square(velocity[:2] - target[:2])) / sigma)
-  yaw = jnp.exp(-jnp.square(velocity[2] - target[2]) / sigma)
+  yaw = jnp.exp(-jnp.square(velocity[2] - target[2]) / yaw_sigma)
   return (planar + yaw_weight * yaw) / (1.0 + yaw_weight)
 
 

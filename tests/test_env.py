@@ -153,6 +153,7 @@ def _config():
 
 @pytest.mark.parametrize("edit,message", [
     (lambda c: c.reward.update(dict(tracking_sigma=-0.25)), "tracking_sigma"),
+    (lambda c: c.reward.update(dict(yaw_tracking_sigma=-0.05)), "yaw_tracking_sigma"),
     (lambda c: c.env.update(dict(mode="pareto")), "env.mode"),
     (lambda c: c.env.update(dict(joint_names=t1_config.LEG_JOINTS[::-1])), "joint_names"),
     (lambda c: c.env.update(dict(terrain="ice")), "env.terrain"),

@@ -11,18 +11,19 @@ def test_compliance_kernel_is_one_exactly_at_equivalent_velocity():
   force, torque_z = jnp.array([20.0, -10.0, 0.0]), jnp.array(4.0)
   v_ext = rewards.force_equivalent_velocity(force, torque_z, k, k_tau)
   np.testing.assert_allclose(v_ext, [0.6, -0.3, 0.6], rtol=1e-6)
-  assert float(rewards.velocity_kernel(v_ext, v_ext, 0.25, 0.5)) == 1.0
+  assert float(rewards.velocity_kernel(v_ext, v_ext, 0.25, 0.5, 0.25)) == 1.0
   off = v_ext + jnp.array([0.1, 0.0, 0.0])
-  assert float(rewards.velocity_kernel(off, v_ext, 0.25, 0.5)) < 1.0
+  assert float(rewards.velocity_kernel(off, v_ext, 0.25, 0.5, 0.25)) < 1.0
 
 
-def test_kernel_matches_formula_and_weights_yaw():
+@pytest.mark.parametrize("yaw_sigma", [0.25, 0.02])
+def test_kernel_matches_formula_and_weights_yaw(yaw_sigma):
   v, target = jnp.array([0.5, 0.1, 0.2]), jnp.array([1.0, 0.0, 0.0])
   sigma, yaw_w = 0.25, 0.5
   planar = np.exp(-(0.25 + 0.01) / sigma)
-  yaw = np.exp(-0.04 / sigma)
+  yaw = np.exp(-0.04 / yaw_sigma)
   expected = (planar + yaw_w * yaw) / (1 + yaw_w)
-  np.testing.assert_allclose(rewards.velocity_kernel(v, target, sigma, yaw_w), expected, rtol=1e-6)
+  np.testing.assert_allclose(rewards.velocity_kernel(v, target, sigma, yaw_w, yaw_sigma), expected, rtol=1e-6)
 
 
 def test_scalarize_is_dt_times_weighted_sum():

@@ -412,8 +412,9 @@ class T1Env:
                             jnp.minimum(stand_steps, self._stand_delay_steps + 1 - self._stand_after_push_steps),
                             stand_steps)
     sigma, yaw_w = self.reward_cfg.tracking_sigma, self.reward_cfg.yaw_tracking_weight
-    r_c = rewards.velocity_kernel(k["filtered_velocity"], info.command, sigma, yaw_w)
-    r_f = rewards.velocity_kernel(k["filtered_velocity"], v_ext, sigma, yaw_w)
+    yaw_sigma = self.reward_cfg.yaw_tracking_sigma or sigma
+    r_c = rewards.velocity_kernel(k["filtered_velocity"], info.command, sigma, yaw_w, yaw_sigma)
+    r_f = rewards.velocity_kernel(k["filtered_velocity"], v_ext, sigma, yaw_w, yaw_sigma)
     inputs = dict(
         height=k["height"], height_target=self.reward_cfg.base_height_target, gravity=k["gravity"], torque=torque,
         torque_limit=self.torque_limit, joint_vel=k["joint_vel"], joint_pos=k["joint_pos"],
@@ -483,6 +484,9 @@ def _check(env_cfg, reward_cfg, perturb_cfg):
   preferences.check_mode(env_cfg.mode, env_cfg.fixed_preference, env_cfg.preference_edge_probability)
   if reward_cfg.tracking_sigma <= 0:
     raise ValueError(f"reward.tracking_sigma must be > 0, got {reward_cfg.tracking_sigma}")
+  if reward_cfg.yaw_tracking_sigma < 0:
+    raise ValueError(f"reward.yaw_tracking_sigma must be >= 0 (0: tracking_sigma's width), got "
+                     f"{reward_cfg.yaw_tracking_sigma}")
   start, end = reward_cfg.penalty_curriculum
   if not 0 <= start <= 1 or not 0 <= end <= 1:
     raise ValueError(f"reward.penalty_curriculum (start scale, end level) must both be in [0, 1], got "
