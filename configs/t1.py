@@ -104,6 +104,9 @@ def get_config() -> ml_collections.ConfigDict:
       force_range=(50.0, 20.0),  # per-axis U(-F, F) bound at curriculum 0 and 1 (paper: 50 N -> 20 N)
       torque_range=(8.0, 5.0),
       force_interval_s=(3.0, 8.0),  # a force is held this long, then resampled
+      # True: in training the held force turns with the trunk's heading, so turning away from a pull does not
+      # shrink the part that opposes the command (evaluation's pulls stay in the world frame). False: world frame.
+      force_follows_heading=False,
       no_force_probability=0.3,  # intervals with no force at all (learn to stop when released)
       no_torque_probability=0.5,
       force_curriculum_end=0.5,  # curriculum level at which the force range reaches its end value

@@ -18,7 +18,8 @@ def interpolate(bounds, level: jax.Array) -> jax.Array:
 
 @struct.dataclass
 class Wrench:
-  """A force process sample, held on the trunk for `timer` policy steps (world frame)."""
+  """A force process sample, held on the trunk for `timer` policy steps (world frame, or the trunk's heading frame
+  with perturb.force_follows_heading)."""
   force: jax.Array  # [3] N, z = 0
   torque: jax.Array  # [3] N m, only z non-zero
   timer: jax.Array  # () int32 policy steps left
@@ -41,6 +42,14 @@ def sample_wrench(rng: jax.Array, cfg, level: jax.Array, ctrl_dt: float) -> Wren
       torque=jnp.zeros(3).at[2].set(torque_z * active * torque_on),
       timer=jax.random.randint(keys["timer"], (), lo, hi + 1),
   )
+
+
+def world_force(force: jax.Array, yaw: jax.Array, follows_heading: bool) -> jax.Array:
+  """[3] the held force in the world frame: as drawn, or drawn in the heading frame of a trunk at `yaw` (rad)."""
+  if not follows_heading:
+    return force
+  c, s = jnp.cos(yaw), jnp.sin(yaw)
+  return jnp.array([c * force[0] - s * force[1], s * force[0] + c * force[1], force[2]])
 
 
 def step_wrench(rng: jax.Array, wrench: Wrench, cfg, level: jax.Array, ctrl_dt: float) -> Wrench:

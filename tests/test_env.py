@@ -326,6 +326,21 @@ def test_pushes_at_zero_command_follow_still_push_scale(reset_fn, smoke_config):
   np.testing.assert_allclose(still, 3.0 * walking, rtol=1e-4)  # the same draws, scaled
 
 
+def test_pulls_follow_the_heading_in_training_only(reset_fn, smoke_config):
+  """perturb.force_follows_heading turns a training env's held force with the trunk; evaluation's stays put."""
+  c = copy.deepcopy(smoke_config)
+  c.perturb.force_follows_heading = True
+  following, evaluating = (t1.T1Env(c.env, c.reward, c.perturb, evaluation=e) for e in (False, True))
+  state = jax.tree.map(lambda x: x[0], reset_fn(jax.random.split(jax.random.PRNGKey(5), 1)))
+  info = state.info.replace(wrench=state.info.wrench.replace(force=jnp.array([20.0, 0.0, 0.0])))
+  yaw = jnp.asarray(np.pi / 2)
+  world = lambda env: np.asarray(env._world_force(yaw, info))  # pylint: disable=protected-access
+  np.testing.assert_allclose(world(following), [0.0, 20.0, 0.0], atol=1e-5)
+  np.testing.assert_array_equal(world(evaluating), [20.0, 0.0, 0.0])
+  c.perturb.force_follows_heading = False
+  np.testing.assert_array_equal(world(t1.T1Env(c.env, c.reward, c.perturb)), [20.0, 0.0, 0.0])
+
+
 def test_env_keeps_its_own_copy_of_the_config():
   """Editing a ConfigDict after building an env must not change the env (it reads cfg on every sample)."""
   c = _config()

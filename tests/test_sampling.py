@@ -91,3 +91,13 @@ def test_pushes_at_zero_command_scale_by_still_push_scale(smoke_config, still, b
   assert np.all(kick[:, 2] == 0) and speed.max() <= bound + 1e-5
   np.testing.assert_allclose(speed.mean(), bound / 2, rtol=0.05)  # U(0, bound) in a uniform direction
   np.testing.assert_allclose(kick[:, :2].mean(0), 0.0, atol=0.03 * bound)
+
+
+def test_world_force_turns_with_the_heading_only_when_it_follows_it():
+  force = jnp.array([10.0, -5.0, 0.0])
+  np.testing.assert_array_equal(perturbations.world_force(force, jnp.asarray(0.7), False), force)
+  np.testing.assert_allclose(perturbations.world_force(force, jnp.asarray(np.pi / 2), True), [5.0, 10.0, 0.0],
+                             atol=1e-5)
+  turned = perturbations.world_force(force, jnp.asarray(-2.0), True)
+  np.testing.assert_allclose(np.linalg.norm(turned), np.linalg.norm(force), rtol=1e-6)
+  np.testing.assert_allclose(perturbations.world_force(turned, jnp.asarray(2.0), True), force, atol=1e-5)

@@ -313,6 +313,11 @@ class T1Env:
     kick = perturbations.push_velocity(rng, self.perturb_cfg, info.curriculum, still) * push
     return data.replace(qvel=data.qvel.at[0:3].add(kick))
 
+  def _world_force(self, yaw, info) -> jax.Array:
+    """[3] the held pull in the world frame, for a trunk heading `yaw` (evaluation's pulls are in the world frame)."""
+    follows = self.perturb_cfg.force_follows_heading and not self.evaluation
+    return perturbations.world_force(info.wrench.force, yaw, follows)
+
   @staticmethod
   def _pushed(info) -> jax.Array:
     """() bool: this step kicks the trunk (never in evaluation, whose push timer does not run out)."""
@@ -321,8 +326,9 @@ class T1Env:
   def _physics(self, model, data, info, target):
     """n_substeps of PD control + MJX physics, the external wrench held on the trunk's CoM."""
     domain = info.domain
-    xfrc = jnp.zeros((self.mj_model.nbody, 6)).at[self._trunk].set(
-        jnp.concatenate([info.wrench.force, info.wrench.torque]))
+    rot = data.xmat[self._trunk]
+    force = self._world_force(jnp.arctan2(rot[1, 0], rot[0, 0]), info)
+    xfrc = jnp.zeros((self.mj_model.nbody, 6)).at[self._trunk].set(jnp.concatenate([force, info.wrench.torque]))
     data = data.replace(xfrc_applied=xfrc)
 
     def substep(carry, i):
@@ -401,7 +407,7 @@ class T1Env:
   def _rewards(self, k, info, torque, target, previous: EnvInfo):
     """[3] objectives (r_c, r_f, r_r), the regularization terms, and the new `EnvInfo.stand_steps`."""
     w = info.wrench
-    force_heading = k["heading"] @ w.force
+    force_heading = k["heading"] @ self._world_force(k["yaw"], info)
     v_ext = rewards.force_equivalent_velocity(
         force_heading, w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
     stand_steps = jnp.where(rewards.stand_cue(info.command, v_ext, self.reward_cfg.stand_below) > 0,
@@ -458,7 +464,7 @@ class T1Env:
     mass_offset = self._nominal_mass[self._trunk] * (domain.trunk_mass_scale - 1.0)
     privileged = jnp.concatenate([
         domain.trunk_com_offset, mass_offset[None], k["lin_body"], k["height"][None],
-        k["heading"] @ info.wrench.force, info.wrench.torque])
+        k["heading"] @ self._world_force(k["yaw"], info), info.wrench.torque])
     return {"actor": frame, "history": info.history.reshape(-1), "privileged": privileged}
 
   def _metric_names(self):
