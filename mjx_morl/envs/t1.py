@@ -326,8 +326,7 @@ class T1Env:
   def _physics(self, model, data, info, target):
     """n_substeps of PD control + MJX physics, the external wrench held on the trunk's CoM."""
     domain = info.domain
-    rot = data.xmat[self._trunk]
-    force = self._world_force(jnp.arctan2(rot[1, 0], rot[0, 0]), info)
+    force = self._world_force(_yaw(data.xmat[self._trunk]), info)
     xfrc = jnp.zeros((self.mj_model.nbody, 6)).at[self._trunk].set(jnp.concatenate([force, info.wrench.torque]))
     data = data.replace(xfrc_applied=xfrc)
 
@@ -363,7 +362,7 @@ class T1Env:
   def _kinematics(self, data, info) -> dict:
     """Trunk and feet quantities in the heading frame, shared by rewards and observations."""
     rot = data.xmat[self._trunk]
-    yaw = jnp.arctan2(rot[1, 0], rot[0, 0])
+    yaw = _yaw(rot)
     heading = _rot_z(-yaw)
     lin_world = data.qvel[0:3]
     ang_body = data.qvel[3:6]
@@ -470,6 +469,11 @@ class T1Env:
   def _metric_names(self):
     return ([f"reward/{k}" for k in self.scales] + [f"objective/{k}" for k in rewards.OBJECTIVES]
             + ["env/fall", "env/nan", "env/episode_length", "env/force", "env/push_level"])
+
+
+def _yaw(rot):
+  """() rad: the heading of a body of rotation matrix `rot` [3, 3] (world frame)."""
+  return jnp.arctan2(rot[1, 0], rot[0, 0])
 
 
 def _rot_z(angle):
