@@ -118,13 +118,15 @@ def control_step(model, data, ids: RobotIndices, policy: NumpyPolicy, command, p
 
 def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0), force=(0.0, 0.0),
         torque_z: float = 0.0, seconds: float = 10.0, terrain: str = "flat", video=None,
-        video_size=(640, 360), video_fps: float = 25.0) -> dict:
+        video_size=(640, 360), video_fps: float = 25.0, force_follows_heading: bool = False) -> dict:
   """Runs one episode and measures it.
 
   Args:
     policy: the exported policy (reset here).
     preference: (w_c, w_f, w_r). command: (v_x, v_y, w_z), heading frame.
     force: (F_x, F_y) N, world frame, on the trunk CoM. torque_z: yaw torque, N m.
+    force_follows_heading: hold the force in the trunk's heading frame instead, turned with the trunk at every
+      policy step, so that turning away from it does not ease it.
     seconds: episode length; it ends early when the robot falls.
     terrain: flat | rough. video: mp4 path, or None. video_size: (width, height) px.
 
@@ -149,12 +151,16 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
   recorder = _recorder(model, ids, video, video_size, video_fps, policy.control_dt)
   policy.reset()
   velocities, force_velocities, yaws, both_down, min_height, fall_time = [], [], [], [], np.inf, None
+  _, to_heading = heading_velocity(data, ids)
   try:
     for step in range(n_steps):
-      data.xfrc_applied[ids.trunk] = wrench
+      applied = wrench.copy()
+      if force_follows_heading:
+        applied[:3] = to_heading.T @ wrench[:3]
+      data.xfrc_applied[ids.trunk] = applied
       control_step(model, data, ids, policy, command, preference)
       velocity, to_heading = heading_velocity(data, ids)
-      force_velocity = np.array([*(policy.force_to_velocity * (to_heading @ wrench[:3]))[:2],
+      force_velocity = np.array([*(policy.force_to_velocity * (to_heading @ applied[:3]))[:2],
                                  policy.torque_to_yaw_rate * torque_z])
       velocities.append(velocity)
       force_velocities.append(force_velocity)
@@ -188,10 +194,12 @@ def _summary(velocities, force_velocities, yaws, both_down, command, fall_time, 
       video=video)
 
 
-def report(result: dict, command, force, torque_z) -> str:
+def report(result: dict, command, force, torque_z, force_follows_heading: bool = False) -> str:
   f = lambda v: "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
+  frame = "heading frame, turning with the trunk" if force_follows_heading else "world frame"
   lines = [
-      f"simulated {result['seconds']:.2f} s; command {f(command)}, force {f(force)} N, torque_z {torque_z:+.2f} N m",
+      f"simulated {result['seconds']:.2f} s; command {f(command)}, force {f(force)} N ({frame}), "
+      f"torque_z {torque_z:+.2f} N m",
       f"mean velocity (v_x, v_y, w_z), heading frame: {f(result['mean_velocity'])}",
       f"mean velocity (v_x, v_y), start frame: {f(result['start_velocity'])}; heading turned "
       f"{result['heading_change']:+.2f} rad ({np.degrees(result['heading_change']):+.0f} deg) in all",
@@ -325,6 +333,8 @@ def main(argv=None):
                       help="w_c,w_f,w_r (default 1,1,1; a baseline / SORL policy always gets its training one)")
   parser.add_argument("--command", type=floats(3), default=(0.0, 0.0, 0.0), help="v_x,v_y,w_z (heading frame)")
   parser.add_argument("--force", type=floats(2), default=(0.0, 0.0), help="F_x,F_y in N (world frame, trunk)")
+  parser.add_argument("--force_follows_heading", action="store_true",
+                      help="hold --force in the trunk's heading frame, turning with it (turning away cannot ease it)")
   parser.add_argument("--torque", type=float, default=0.0, help="yaw torque tau_z in N m")
   parser.add_argument("--seconds", type=float, default=10.0)
   parser.add_argument("--terrain", choices=tuple(robot.SCENES), default="flat")
@@ -339,8 +349,9 @@ def main(argv=None):
       policy.stand_when_still = False
     preference = choose_preference(policy, args.preference)
     result = run(policy, preference=preference, command=args.command, force=args.force, torque_z=args.torque,
-                 seconds=args.seconds, terrain=args.terrain, video=args.video)
-  print(report(result, args.command, args.force, args.torque))
+                 seconds=args.seconds, terrain=args.terrain, video=args.video,
+                 force_follows_heading=args.force_follows_heading)
+  print(report(result, args.command, args.force, args.torque, args.force_follows_heading))
   return result
 
 

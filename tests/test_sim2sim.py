@@ -97,6 +97,19 @@ def test_video(holding_policy, tmp_path):
   assert np.ptp(frames[-1]) > 50  # an image, not a blank buffer
 
 
+def test_a_force_that_follows_the_heading_turns_with_the_robot(holding_policy):
+  # 10 N m spins the pose-holding robot about 1.2 rad in 1 s: k F then stays along the heading-frame x only when the
+  # force turns with the trunk (up to the turn within one policy step, which the force follows a step late).
+  run = lambda follows: sim2sim.run(holding_policy, force=(10.0, 0.0), torque_z=10.0, seconds=1.0,
+                                    force_follows_heading=follows)
+  world, following = run(False), run(True)
+  assert not world["fell"] and not following["fell"]
+  assert world["heading_change"] > 0.5 and following["heading_change"] > 0.5
+  k_f = holding_policy.force_to_velocity * 10.0
+  np.testing.assert_allclose(following["force_velocity"][:2], [k_f, 0.0], atol=0.1 * k_f)
+  assert abs(world["force_velocity"][1]) > 0.2 * k_f
+
+
 def test_summary_follows_a_turning_robot_synthetic():
   # 1 m/s along the heading while turning at 0.5 rad/s from a heading near pi (the yaw wraps), 20 steps of 0.1 s.
   t = np.arange(20) * 0.1
@@ -115,7 +128,8 @@ def test_cli_prints_report(exported):
       [sys.executable, "-m", "mjx_morl.sim2sim", f"--policy={exported}", "--seconds=0.4", "--force=5,0",
        "--command=0.3,0,0"], capture_output=True, text=True, timeout=120)
   assert result.returncode == 0, result.stderr
-  for text in ("mean velocity", "start frame", "heading turned", "tracking error", "compliance error", "fall"):
+  for text in ("mean velocity", "start frame", "heading turned", "tracking error", "compliance error", "fall",
+               "N (world frame)"):
     assert text in result.stdout
 
 
