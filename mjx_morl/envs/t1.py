@@ -381,7 +381,7 @@ class T1Env:
         root_vel=data.qvel[0:6], feet_pos=feet_pos,
         feet_yaw=jnp.arctan2(feet_rot[:, 1, 0], feet_rot[:, 0, 0]),
         feet_roll=jnp.arctan2(feet_rot[:, 2, 1], feet_rot[:, 2, 2]),
-        feet_lateral_distance=feet_rel[1],
+        feet_lateral_distance=feet_rel[1], force_heading=heading @ self._world_force(yaw, info),
         feet_contact=self.feet_contact(data),
         height=data.qpos[2] - self._terrain_height(data.qpos[0:2], info.rough),
     )
@@ -406,9 +406,8 @@ class T1Env:
   def _rewards(self, k, info, torque, target, previous: EnvInfo):
     """[3] objectives (r_c, r_f, r_r), the regularization terms, and the new `EnvInfo.stand_steps`."""
     w = info.wrench
-    force_heading = k["heading"] @ self._world_force(k["yaw"], info)
     v_ext = rewards.force_equivalent_velocity(
-        force_heading, w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
+        k["force_heading"], w.torque[2], self.perturb_cfg.force_to_velocity, self.perturb_cfg.torque_to_yaw_rate)
     stand_steps = jnp.where(rewards.stand_cue(info.command, v_ext, self.reward_cfg.stand_below) > 0,
                             previous.stand_steps + 1, 0)
     # A push holds the count where standing resumes stand_after_push_s later, so the robot may step to recover
@@ -463,7 +462,7 @@ class T1Env:
     mass_offset = self._nominal_mass[self._trunk] * (domain.trunk_mass_scale - 1.0)
     privileged = jnp.concatenate([
         domain.trunk_com_offset, mass_offset[None], k["lin_body"], k["height"][None],
-        k["heading"] @ self._world_force(k["yaw"], info), info.wrench.torque])
+        k["force_heading"], info.wrench.torque])
     return {"actor": frame, "history": info.history.reshape(-1), "privileged": privileged}
 
   def _metric_names(self):
