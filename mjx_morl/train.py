@@ -293,7 +293,10 @@ def _parse_flags(argv):
       config_lib.check_override_keys(config_lib.load(path), argv[1:])
     except ValueError as e:
       sys.exit(f"FATAL: {e}")
-  return flags.FLAGS(argv)
+  try:
+    return flags.FLAGS(argv)
+  except flags.Error as e:  # a value of the wrong type, e.g. --config.env.stand_when_still=maybe
+    sys.exit(f"FATAL: {e}")
 
 
 def _define_flags():

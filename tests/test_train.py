@@ -232,6 +232,13 @@ def test_cli_unknown_key_names_the_valid_keys(tmp_path):
   assert "learnig_rate" in proc.stderr and "learning_rate" in proc.stderr and "num_minibatches" in proc.stderr
 
 
+def test_cli_value_of_the_wrong_type_is_one_fatal_line(tmp_path):
+  proc = _cli(f"--workdir={tmp_path}", "--config.perturb.force_follows_heading=maybe")
+  assert proc.returncode != 0 and "Traceback" not in proc.stderr
+  assert proc.stderr.strip().splitlines()[-1].startswith("FATAL: flag --config.perturb.force_follows_heading=maybe")
+  assert not os.path.exists(os.path.join(tmp_path, "checkpoints"))
+
+
 def test_cli_sizes_that_do_not_divide(tmp_path):
   proc = _cli(f"--workdir={tmp_path}", "--config.ppo.num_minibatches=3")
   assert proc.returncode != 0
