@@ -20,8 +20,9 @@ shallower, +0.14 instead of −0.01 m/s at 19.7 M (eighty-eighth); 40 such steps
 +0.78 m/s with seeds 0–3, but along the start direction at +0.74 / +0.73 / +0.51 / +0.48, turning away from the
 pull, where this stage makes +0.65 (the main policy; −0.36 rad of turn) and +0.72 / +0.60 with seeds 2 and 3
 (eighty-ninth and ninetieth sessions), so this stage keeps none. A yaw term weighed 2.0 (`reward.yaw_tracking_weight`)
-stopped it walking, one of width 0.025 (`reward.yaw_tracking_sigma`) still turned (ninety-first session). Run it
-from the project root.
+stopped it walking, one of width 0.025 (`reward.yaw_tracking_sigma`) still turned (ninety-first session), and so
+did training pulls held in the heading frame (`perturb.force_follows_heading`, ninety-second). Run it from the
+project root.
 """
 import ml_collections
 
