@@ -4,7 +4,7 @@ not measure.
 
     python -m mjx_morl.evaluate --workdir=DIR | --policy=FILE.npz --protocol=NAME [--out=DIR]
         [--baseline=DIR|FILE.npz] [--trials=N] [--magnitudes=N,N,...] [--duration_s=S] [--steady_s=S] [--seed=N]
-        [--step_in_place]
+        [--step_in_place] [--heading_hold=K]
 
 Every protocol puts all its trials of one policy in one batch of vmapped MJX envs (flat ground, `evaluation=True`:
 no randomization, pushes or resampling) and runs them with one jitted `lax.scan` over a per-step schedule of
@@ -20,6 +20,8 @@ the motor torque (mean over the step's physics substeps) and falls (trunk below 
 trunk's heading. Forces are held in the world frame, so a robot that turns away from a pull meets less of it along
 its heading: the velocity rows also give the heading (relative to the trial's first step) and the planar velocity in
 that first step's frame (the world frame: evaluation envs start facing +x), averaged over the steady window.
+`--heading_hold=K` drives every policy through the deploy loop's `inference.HeadingHold` (gain K, (rad/s)/rad):
+the yaw-rate command it sees steers back to the heading the schedule's command implies.
 
 Pareto points are maximized objectives: (-MSE_c, -MSE_f) of one trial for the velocity protocols, where MSE_c is the
 mean over the steady window of the squared error to the command and MSE_f the same to the force-equivalent velocity
@@ -42,7 +44,7 @@ import numpy as np
 from flax import struct
 from scipy import stats
 
-from mjx_morl import cli, evaluation_plots, networks, pareto, preferences, start_frame
+from mjx_morl import cli, evaluation_plots, inference, networks, pareto, preferences, start_frame
 from mjx_morl.envs.t1 import T1Env
 
 PROTOCOLS = ("tradeoff", "orthogonal", "switching", "robustness", "compliance", "release", "standing")
@@ -60,10 +62,12 @@ COMPONENTS = ("v_x", "v_y", "w_z")
 
 
 class Policy(NamedTuple):
-  """A policy to evaluate: its training config (env, reward, perturb, network sections) and parameters."""
+  """A policy to evaluate: its training config (env, reward, perturb, network sections) and parameters; the gain
+  of the heading hold it is driven through (0: none, see `holding_heading`)."""
   config: ml_collections.ConfigDict
   params: networks.PolicyParams
   name: str = "policy"
+  heading_hold: float = 0.0
 
 
 @struct.dataclass
@@ -83,6 +87,7 @@ class Trace:
   fall: jax.Array  # [T, B] 1.0 where the robot is down (or the physics diverged) after the step
   feet_down: jax.Array  # [T, B] 1.0 where both feet touch the ground after the step
   yaw: jax.Array  # [T, B] rad, the trunk's heading in the world frame after the step, in (-pi, pi]
+  command: jax.Array  # [T, B, 3] the command the policy saw at the step (the schedule's, or the heading hold's)
 
 
 # ------------------------------------------------------------------------------------------- loading
@@ -106,6 +111,14 @@ def stepping_in_place(policy: Policy) -> Policy:
   config = policy.config.copy_and_resolve_references()
   config.env.stand_when_still = False
   return policy._replace(config=config, name=f"{policy.name}_step")
+
+
+def holding_heading(policy: Policy, gain: float) -> Policy:
+  """`policy` driven through a heading hold of `gain` ((rad/s)/rad, `inference.HeadingHold`), named
+  `<name>_hold<gain>`: its yaw-rate command steers back to the heading the schedule's command implies."""
+  if not (np.isfinite(gain) and gain >= 0):
+    raise ValueError(f"heading-hold gain must be finite and >= 0 (rad/s per rad of heading error), got {gain}")
+  return policy._replace(heading_hold=float(gain), name=f"{policy.name}_hold{gain:g}")
 
 
 def init_policy(config, seed: int = 0, name: str = "init") -> Policy:
@@ -151,32 +164,41 @@ class Evaluator:
     sweep = np.asarray(sweep, np.float32).reshape(-1, 3)
     return sweep if self.fixed_preference is None else self.fixed_preference[None]
 
-  def rollout(self, params: networks.PolicyParams, schedule: Conditions, seed: int = 0) -> Trace:
-    """Runs B envs for T steps under `schedule` ([T, B] numpy) and returns the trace as numpy [T, B, ...]."""
+  def rollout(self, params: networks.PolicyParams, schedule: Conditions, seed: int = 0,
+              heading_hold: float = 0.0) -> Trace:
+    """Runs B envs for T steps under `schedule` ([T, B] numpy) and returns the trace as numpy [T, B, ...];
+    `heading_hold` > 0 passes each command through a heading hold of that gain (one compiled rollout for all)."""
     batch = schedule.torque_z.shape[1]
     padded = -(-batch // BATCH_MULTIPLE) * BATCH_MULTIPLE
     pad = lambda x: np.pad(x, [(0, 0), (0, padded - batch)] + [(0, 0)] * (x.ndim - 2), mode="edge")
     schedule = jax.tree.map(lambda x: jnp.asarray(pad(np.asarray(x, np.float32))), schedule)
     if self.fixed_preference is not None:
       schedule = schedule.replace(preference=jnp.broadcast_to(self.fixed_preference, schedule.preference.shape))
-    trace = jax.device_get(self._rollout_jit(params, schedule, jax.random.PRNGKey(seed)))
+    trace = jax.device_get(self._rollout_jit(params, schedule, jax.random.PRNGKey(seed), jnp.float32(heading_hold)))
     return jax.tree.map(lambda x: np.asarray(x)[:, :batch], trace)
 
-  def _rollout(self, params, schedule: Conditions, rng) -> Trace:
+  def _rollout(self, params, schedule: Conditions, rng, heading_hold) -> Trace:
     env = self.env
     state = jax.vmap(env.reset)(jax.random.split(rng, schedule.torque_z.shape[1]))
     set_conditions = jax.vmap(env.set_conditions)
+    max_yaw_rate = max(abs(x) for x in env.cfg.command_yaw_rate)
 
-    def step(state, cond: Conditions):
-      state = set_conditions(state, cond.preference, cond.command, cond.force, cond.torque_z)
+    def step(carry, cond: Conditions):
+      state, target = carry  # target: the heading the commands so far imply [B]
+      yaw_rate = inference.held_yaw_rate(cond.command[:, 2], target, trunk_yaw(state.data.qpos[:, 3:7]),
+                                         heading_hold, max_yaw_rate, xp=jnp)
+      command = cond.command.at[:, 2].set(jnp.where(heading_hold > 0, yaw_rate, cond.command[:, 2]))
+      state = set_conditions(state, cond.preference, command, cond.force, cond.torque_z)
       action = networks.deterministic_action(self.nets, params, state.obs)
       state = jax.vmap(env.step)(state, action)
       fall = jnp.maximum(state.metrics["env/fall"], state.metrics["env/nan"])
       feet_down = jnp.min(jax.vmap(env.feet_contact)(state.data), axis=-1)
       yaw = trunk_yaw(state.data.qpos[:, 3:7])  # the free joint's quaternion
-      return state, Trace(velocity=state.velocity, torque=state.torque, fall=fall, feet_down=feet_down, yaw=yaw)
+      trace = Trace(velocity=state.velocity, torque=state.torque, fall=fall, feet_down=feet_down, yaw=yaw,
+                    command=command)
+      return (state, target + cond.command[:, 2] * env.dt), trace
 
-    _, trace = jax.lax.scan(step, state, schedule)
+    _, trace = jax.lax.scan(step, (state, trunk_yaw(state.data.qpos[:, 3:7])), schedule)
     return trace
 
 
@@ -339,7 +361,8 @@ def _run_constant(pol: Policy, role, setups, sweep, duration_s, steady_s, seed, 
   torque = np.array([s[3] for _, s in trials], np.float32)
   target_f = np.concatenate([k * force, k_tau * torque[:, None]], axis=1)
   steps = _steps(duration_s, ev.env.dt)
-  trace = ev.rollout(pol.params, constant_schedule([p for p, _ in trials], command, force, torque, steps), seed)
+  trace = ev.rollout(pol.params, constant_schedule([p for p, _ in trials], command, force, torque, steps), seed,
+                     pol.heading_hold)
   window = _steady_window(steps, steady_s, ev.env.dt)
   rows, stats_of = [], {}
   for i, (p, s) in enumerate(trials):
@@ -418,7 +441,7 @@ def _run_switching(pol: Policy, role, patterns, conditions, w_r, duration_s, ste
   cond = [SWITCHING_CONDITIONS[c] for _, c in trials]
   command, force, torque = (np.array([x[i] for x in cond], np.float32) for i in range(3))
   base = constant_schedule(pref[0], command, force, torque, steps)
-  trace = ev.rollout(pol.params, base.replace(preference=pref), seed)
+  trace = ev.rollout(pol.params, base.replace(preference=pref), seed, pol.heading_hold)
   if ev.fixed_preference is not None:  # what the policy is actually fed
     pref = np.broadcast_to(ev.fixed_preference, pref.shape)
   target_f = np.concatenate([k * force, k_tau * torque[:, None]], axis=1)
@@ -488,7 +511,7 @@ def _run_robustness(pol, role, named, magnitudes, trials, command, duration_s, p
       force[onset:onset + _steps(impulse_s, ev.env.dt), i] = magnitudes[m] * np.array([np.cos(a), np.sin(a)])
   pref = np.array([named[name] if named[name] is not None else (0.0, 0.0, 0.0) for name, _, _ in batch], np.float32)
   base = constant_schedule(pref, np.broadcast_to(command, (len(batch), 3)), force[0], np.zeros(len(batch)), steps)
-  trace = ev.rollout(pol.params, base.replace(force=force), seed)
+  trace = ev.rollout(pol.params, base.replace(force=force), seed, pol.heading_hold)
   peak = peak_rms_torque(trace.torque)
   fell = trace.fall.max(axis=0) > 0
   return [dict(policy=role, setting=name, force=float(magnitudes[m]), trial=j, success=bool(not fell[i]),
@@ -612,7 +635,7 @@ def release(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.0
     force[:hold] = np.array([s[1] for _, s in trials], np.float32)
     base = constant_schedule([p for p, _ in trials], np.zeros((len(trials), 3)), force[0], np.zeros(len(trials)),
                              steps)
-    trace = ev.rollout(pol.params, base.replace(force=force), seed)
+    trace = ev.rollout(pol.params, base.replace(force=force), seed, pol.heading_hold)
     period = _steps(1.0 / ev.env.default_gait_frequency, ev.env.dt)
     speed = np.linalg.norm(trailing_mean(trace.velocity[..., :2], period), axis=-1)  # [T, B]
     settle = settle_time(speed[hold:], threshold, ev.env.dt)
@@ -673,7 +696,7 @@ def standing(policy: Policy, baseline: Policy | None = None, *, weights=(0.0, 1.
     steps = _steps(duration_s, ev.env.dt)
     batch = len(prefs)
     trace = ev.rollout(pol.params, constant_schedule(prefs, np.zeros((batch, 3)), np.zeros((batch, 2)),
-                                                     np.zeros(batch), steps), seed)
+                                                     np.zeros(batch), steps), seed, pol.heading_hold)
     window = _steady_window(steps, steady_s, ev.env.dt)
     feet_down = trace.feet_down[window].mean(axis=0)
     mean = trace.velocity[window].mean(axis=0)
@@ -757,6 +780,8 @@ def main(argv=None) -> None:
   parser.add_argument("--seed", type=int, default=0)
   parser.add_argument("--step_in_place", action="store_true",
                       help="run the gait clock at zero command too (policy and baseline), instead of standing")
+  parser.add_argument("--heading_hold", type=float, default=0.0,
+                      help="drive policy and baseline through a heading hold of this gain, (rad/s)/rad (0: off)")
   args = parser.parse_args(argv)
   # Orbax, imported here as in load_policy: a workdir's restore raises its CheckpointError.
   from mjx_morl import checkpoint  # pylint: disable=import-outside-toplevel
@@ -765,6 +790,9 @@ def main(argv=None) -> None:
     baseline = load_policy(args.baseline, name=None) if args.baseline else None
     if args.step_in_place:
       policy, baseline = stepping_in_place(policy), baseline and stepping_in_place(baseline)
+    if args.heading_hold:
+      hold = lambda p: holding_heading(p, args.heading_hold)
+      policy, baseline = hold(policy), baseline and hold(baseline)
     report = run_protocol(args.protocol, policy, baseline, trials=args.trials, magnitudes=args.magnitudes,
                           duration_s=args.duration_s, steady_s=args.steady_s, seed=args.seed)
   out = args.out or f"eval/{policy.name}"

@@ -211,6 +211,47 @@ class NumpyPolicy:
     return mlp(self._actor, self._activation, np.concatenate([actor_obs, latent]))
 
 
+def held_yaw_rate(yaw_rate, target, heading, gain, limit, xp=np):
+  """The yaw-rate command that steers back to `target` heading: yaw_rate + gain * wrap(target - heading), clipped
+  to [-limit, limit] (rad/s; headings in rad). xp: numpy, or jax.numpy where `evaluate` runs it compiled."""
+  error = xp.arctan2(xp.sin(target - heading), xp.cos(target - heading))
+  return xp.clip(yaw_rate + gain * error, -limit, limit)
+
+
+class HeadingHold:
+  """An outer loop for a deploy loop that holds the heading a command implies (legged_gym's heading command).
+
+  The policy tracks a yaw rate in its heading frame and observes no heading, so it drifts in yaw, faster against a
+  pull. `HeadingHold` keeps a target heading, turned at the commanded yaw rate every control step, and passes on
+  the command with `held_yaw_rate` in place of its yaw rate; the policy sees only that command. It fights a yaw
+  torque the policy would comply with, so it is for tracking.
+  """
+
+  def __init__(self, gain: float, control_dt: float, max_yaw_rate: float):
+    if not (np.isfinite(gain) and gain >= 0):
+      raise ValueError(f"heading-hold gain must be finite and >= 0 (rad/s per rad of heading error), got {gain}")
+    self.gain, self.control_dt, self.max_yaw_rate = float(gain), float(control_dt), float(max_yaw_rate)
+    self.target = None  # rad; the first call's heading
+
+  @classmethod
+  def for_policy(cls, policy: "NumpyPolicy", gain: float) -> "HeadingHold":
+    """At the policy's control rate, the yaw rate bounded by its training range."""
+    return cls(gain, policy.control_dt, max(np.abs(policy.metadata["command_range"]["w_z"])))
+
+  def reset(self) -> None:
+    self.target = None
+
+  def __call__(self, command, heading: float) -> np.ndarray:
+    """The command [3] (v_x, v_y, w_z) to give the policy this control step, the trunk's heading (rad) measured."""
+    command = _checked(dict(command=(command, 3), heading=(np.atleast_1d(heading), 1)))["command"].copy()
+    if self.target is None:
+      self.target = float(heading)
+    yaw_rate = command[2]
+    command[2] = held_yaw_rate(yaw_rate, self.target, heading, self.gain, self.max_yaw_rate)
+    self.target += yaw_rate * self.control_dt
+    return command
+
+
 def _checked(inputs: dict) -> dict:
   out = {}
   for name, (value, size) in inputs.items():

@@ -1,7 +1,7 @@
 """Sim-to-sim: an exported policy (`NumpyPolicy`) walking in plain MuJoCo (C, CPU) on the robots/booster_t1 scenes.
 
   python -m mjx_morl.sim2sim --policy=FILE.npz [--preference=wc,wf,wr] [--command=vx,vy,wz] [--force=fx,fy]
-      [--torque=tz] [--seconds=S] [--terrain=flat|rough] [--video=out.mp4] [--step_in_place]
+      [--torque=tz] [--seconds=S] [--terrain=flat|rough] [--video=out.mp4] [--step_in_place] [--heading_hold=K]
 
 The loop is the env's without JAX or noise: the policy acts every control_dt on the trunk's gravity and gyro and
 the joint encoders, the PD law runs at every physics step, and a constant world-frame force and yaw torque act
@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from mjx_morl import cli, robot, start_frame
-from mjx_morl.inference import NumpyPolicy
+from mjx_morl.inference import HeadingHold, NumpyPolicy
 
 GL_BACKENDS = ("egl", "osmesa")  # headless OpenGL, tried in this order unless MUJOCO_GL names one
 ARROW_SCALE = 1.5  # m of arrow per m/s
@@ -118,7 +118,8 @@ def control_step(model, data, ids: RobotIndices, policy: NumpyPolicy, command, p
 
 def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0), force=(0.0, 0.0),
         torque_z: float = 0.0, seconds: float = 10.0, terrain: str = "flat", video=None,
-        video_size=(640, 360), video_fps: float = 25.0, force_follows_heading: bool = False) -> dict:
+        video_size=(640, 360), video_fps: float = 25.0, force_follows_heading: bool = False,
+        heading_hold: float = 0.0) -> dict:
   """Runs one episode and measures it.
 
   Args:
@@ -127,6 +128,7 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
     force: (F_x, F_y) N, world frame, on the trunk CoM. torque_z: yaw torque, N m.
     force_follows_heading: hold the force in the trunk's heading frame instead, turned with the trunk at every
       policy step, so that turning away from it does not ease it.
+    heading_hold: gain (rad/s per rad) of a `HeadingHold` between command and policy; 0 gives the command as is.
     seconds: episode length; it ends early when the robot falls.
     terrain: flat | rough. video: mp4 path, or None. video_size: (width, height) px.
 
@@ -150,6 +152,7 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
   n_steps = int(round(seconds / policy.control_dt))
   recorder = _recorder(model, ids, video, video_size, video_fps, policy.control_dt)
   policy.reset()
+  hold = HeadingHold.for_policy(policy, heading_hold) if heading_hold else None
   velocities, force_velocities, yaws, both_down, min_height, fall_time = [], [], [], [], np.inf, None
   _, to_heading = heading_velocity(data, ids)
   try:
@@ -158,7 +161,8 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
       if force_follows_heading:
         applied[:3] = to_heading.T @ wrench[:3]
       data.xfrc_applied[ids.trunk] = applied
-      control_step(model, data, ids, policy, command, preference)
+      heading = np.arctan2(to_heading[0, 1], to_heading[0, 0])
+      control_step(model, data, ids, policy, command if hold is None else hold(command, heading), preference)
       velocity, to_heading = heading_velocity(data, ids)
       force_velocity = np.array([*(policy.force_to_velocity * (to_heading @ applied[:3]))[:2],
                                  policy.torque_to_yaw_rate * torque_z])
@@ -194,12 +198,13 @@ def _summary(velocities, force_velocities, yaws, both_down, command, fall_time, 
       video=video)
 
 
-def report(result: dict, command, force, torque_z, force_follows_heading: bool = False) -> str:
+def report(result: dict, command, force, torque_z, force_follows_heading: bool = False,
+           heading_hold: float = 0.0) -> str:
   f = lambda v: "(" + ", ".join(f"{x:+.3f}" for x in v) + ")"
   frame = "heading frame, turning with the trunk" if force_follows_heading else "world frame"
   lines = [
       f"simulated {result['seconds']:.2f} s; command {f(command)}, force {f(force)} N ({frame}), "
-      f"torque_z {torque_z:+.2f} N m",
+      f"torque_z {torque_z:+.2f} N m" + (f"; heading held, gain {heading_hold:g} (rad/s)/rad" if heading_hold else ""),
       f"mean velocity (v_x, v_y, w_z), heading frame: {f(result['mean_velocity'])}",
       f"mean velocity (v_x, v_y), start frame: {f(result['start_velocity'])}; heading turned "
       f"{result['heading_change']:+.2f} rad ({np.degrees(result['heading_change']):+.0f} deg) in all",
@@ -335,6 +340,8 @@ def main(argv=None):
   parser.add_argument("--force", type=floats(2), default=(0.0, 0.0), help="F_x,F_y in N (world frame, trunk)")
   parser.add_argument("--force_follows_heading", action="store_true",
                       help="hold --force in the trunk's heading frame, turning with it (turning away cannot ease it)")
+  parser.add_argument("--heading_hold", type=float, default=0.0,
+                      help="hold the commanded heading: w_z += K * heading error, K in (rad/s)/rad (0: off)")
   parser.add_argument("--torque", type=float, default=0.0, help="yaw torque tau_z in N m")
   parser.add_argument("--seconds", type=float, default=10.0)
   parser.add_argument("--terrain", choices=tuple(robot.SCENES), default="flat")
@@ -350,8 +357,8 @@ def main(argv=None):
     preference = choose_preference(policy, args.preference)
     result = run(policy, preference=preference, command=args.command, force=args.force, torque_z=args.torque,
                  seconds=args.seconds, terrain=args.terrain, video=args.video,
-                 force_follows_heading=args.force_follows_heading)
-  print(report(result, args.command, args.force, args.torque, args.force_follows_heading))
+                 force_follows_heading=args.force_follows_heading, heading_hold=args.heading_hold)
+  print(report(result, args.command, args.force, args.torque, args.force_follows_heading, args.heading_hold))
   return result
 
 

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjx_morl import evaluate
+from mjx_morl import evaluate, inference
 
 SHORT = dict(duration_s=0.3, steady_s=0.2)
 
@@ -231,7 +231,7 @@ def test_velocity_stats_follow_a_turning_robot_synthetic():
   velocity[:, 0] = [1.0, 0.0, w]
   velocity[:, 1] = [0.5, 0.2, 0.0]
   trace = evaluate.Trace(velocity=velocity, torque=np.zeros((steps, 2, 12)), fall=np.zeros((steps, 2)),
-                         feet_down=np.ones((steps, 2)), yaw=yaw)
+                         feet_down=np.ones((steps, 2)), yaw=yaw, command=np.zeros((steps, 2, 3)))
   window = slice(10, steps)
   stats = evaluate._velocity_stats(trace, window, np.zeros((2, 3)), np.zeros((2, 3)), [0])
   turned = w * t[window]
@@ -288,3 +288,25 @@ def test_cli_rejects_bad_trials(text, message, capsys):
   with pytest.raises(SystemExit):
     evaluate.main(["--policy=smoke.npz", "--protocol=standing", f"--trials={text}"])
   assert message in capsys.readouterr().err
+
+
+def test_heading_hold_in_the_compiled_rollout_matches_the_deploy_loop(policy):
+  # 8 envs, 15 steps: the shared compiled rollout. A gain of 20 makes the fresh policy's small turns visible.
+  ev = evaluate.evaluator(policy.config)
+  held = evaluate.holding_heading(policy, 20.0)
+  assert held.name == "smoke_hold20" and held.params is policy.params
+  command = np.tile([[0.5, 0.0, 0.3]], (8, 1))
+  schedule = evaluate.constant_schedule(np.tile([[1.0, 1.0, 1.0]], (8, 1)), command, np.zeros((8, 2)), np.zeros(8), 15)
+  trace = ev.rollout(held.params, schedule, seed=0, heading_hold=held.heading_hold)
+  # A deploy loop per env, fed the same headings: the reset one (evaluation starts facing +x), then each step's.
+  headings = np.concatenate([np.zeros((1, 8)), trace.yaw[:-1]])
+  max_yaw_rate = max(abs(x) for x in policy.config.env.command_yaw_rate)
+  for env in range(8):
+    deploy = inference.HeadingHold(20.0, ev.env.dt, max_yaw_rate)
+    expected = np.array([deploy(command[env], h) for h in headings[:, env]])
+    np.testing.assert_allclose(trace.command[:, env], expected, atol=1e-4)
+  assert np.ptp(trace.command[..., 2]) > 0.05  # the hold did steer
+  plain = ev.rollout(policy.params, schedule, seed=0)
+  np.testing.assert_array_equal(plain.command, schedule.command)  # no hold: the schedule's command
+  with pytest.raises(ValueError, match="gain must be finite and >= 0"):
+    evaluate.holding_heading(policy, -1.0)

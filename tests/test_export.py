@@ -11,7 +11,7 @@ import pytest
 from mjx_morl import config as config_lib
 from mjx_morl import export, networks, rewards, sim2sim
 from mjx_morl.envs import t1
-from mjx_morl.inference import NumpyPolicy
+from mjx_morl.inference import HeadingHold, NumpyPolicy
 
 PREFERENCE = (0.5, 1.5, 1.2)
 COMMAND = (0.4, -0.2, 0.3)
@@ -321,3 +321,30 @@ def test_export_records_the_training_preference_and_deploy_tools_use_it(params, 
     assert chosen == (0.0, 2.0, 1.0) and sim2sim.choose_preference(policy, None) == (1.0, 1.0, 1.0) and not notes
   else:
     assert chosen == expected and "trained with the preference" in notes[0]
+
+
+# ---------------------------------------------------------------------------------------- heading hold
+def test_heading_hold_steers_back_to_the_heading_the_command_implies():
+  hold = HeadingHold(gain=2.0, control_dt=0.1, max_yaw_rate=1.0)
+  np.testing.assert_allclose(hold([1.0, 0.2, 0.5], 3.0), [1.0, 0.2, 0.5])  # the first heading is the target
+  # The target turned 0.05 rad at 0.5 rad/s; a robot still at 3.0 rad is steered at 0.5 + 2 * 0.05.
+  np.testing.assert_allclose(hold([1.0, 0.2, 0.5], 3.0), [1.0, 0.2, 0.6])
+  # Target 3.1 rad, heading -3.1 rad: 0.08 rad apart across +-pi, not 6.2.
+  np.testing.assert_allclose(hold([1.0, 0.0, 0.0], -3.1)[2], 2.0 * (6.2 - 2 * np.pi), atol=1e-9)
+  np.testing.assert_allclose(hold([1.0, 0.0, 0.0], 2.0)[2], 1.0)  # 1.1 rad behind: clipped to the bound
+  hold.reset()
+  np.testing.assert_allclose(hold([0.0, 0.0, 0.0], 2.0), [0.0, 0.0, 0.0])
+
+
+def test_heading_hold_bounds_come_from_the_policy_and_bad_inputs_are_refused(exported, smoke_config):
+  policy = NumpyPolicy.load(exported)
+  hold = HeadingHold.for_policy(policy, 1.5)
+  assert hold.control_dt == policy.control_dt
+  assert hold.max_yaw_rate == max(abs(x) for x in smoke_config.env.command_yaw_rate)
+  for gain in (-0.5, np.nan):
+    with pytest.raises(ValueError, match="gain must be finite and >= 0"):
+      HeadingHold(gain, 0.02, 1.0)
+  with pytest.raises(ValueError, match="command must have shape"):
+    hold([1.0, 0.0], 0.0)
+  with pytest.raises(ValueError, match="heading holds non-finite"):
+    hold([1.0, 0.0, 0.0], np.nan)

@@ -202,3 +202,28 @@ def test_preference_keys_stay_on_the_simplex():
 def test_key_bindings_are_printed_for_every_key():
   for text in ("up", "down", "left", "right", "Q / E", "space", "ctrl + right-drag", "w_c"):
     assert text in play.KEY_BINDINGS
+
+
+def test_heading_hold_steers_against_a_turn(holding_policy, monkeypatch):
+  # 10 N m spins the pose-holding robot (it ignores its command): the hold's yaw-rate command steers back, clipped.
+  seen, step = [], sim2sim.control_step
+
+  def recording(model, data, ids, policy, command, preference):
+    _, to_heading = sim2sim.heading_velocity(data, ids)
+    seen.append((np.arctan2(to_heading[0, 1], to_heading[0, 0]), np.array(command)))
+    step(model, data, ids, policy, command, preference)
+
+  monkeypatch.setattr(sim2sim, "control_step", recording)
+  result = sim2sim.run(holding_policy, command=(0.5, 0.0, 0.0), force=(10.0, 0.0), torque_z=10.0, seconds=1.0,
+                       heading_hold=2.0)
+  assert result["heading_change"] > 0.5
+  for heading, command in seen:
+    np.testing.assert_allclose(command, [0.5, 0.0, np.clip(-2.0 * heading, -1.0, 1.0)], atol=1e-9)
+  assert seen[-1][1][2] == -1.0
+
+
+def test_cli_refuses_a_negative_heading_hold_gain(exported, capsys):
+  with pytest.raises(SystemExit) as exit_info:
+    sim2sim.main([f"--policy={exported}", "--seconds=0.1", "--heading_hold=-1"])
+  assert exit_info.value.code == 1
+  assert "FATAL: heading-hold gain must be finite and >= 0" in capsys.readouterr().err
