@@ -184,9 +184,8 @@ class Evaluator:
     max_yaw_rate = max(abs(x) for x in env.cfg.command_yaw_rate)
 
     def step(carry, cond: Conditions):
-      state, target = carry  # target: the heading the commands so far imply [B]
-      yaw_rate = inference.held_yaw_rate(cond.command[:, 2], target, trunk_yaw(state.data.qpos[:, 3:7]),
-                                         heading_hold, max_yaw_rate, xp=jnp)
+      state, target, heading = carry  # [B] the heading the commands so far imply, and the trunk's
+      yaw_rate = inference.held_yaw_rate(cond.command[:, 2], target, heading, heading_hold, max_yaw_rate, xp=jnp)
       command = cond.command.at[:, 2].set(jnp.where(heading_hold > 0, yaw_rate, cond.command[:, 2]))
       state = set_conditions(state, cond.preference, command, cond.force, cond.torque_z)
       action = networks.deterministic_action(self.nets, params, state.obs)
@@ -196,9 +195,10 @@ class Evaluator:
       yaw = trunk_yaw(state.data.qpos[:, 3:7])  # the free joint's quaternion
       trace = Trace(velocity=state.velocity, torque=state.torque, fall=fall, feet_down=feet_down, yaw=yaw,
                     command=command)
-      return (state, target + cond.command[:, 2] * env.dt), trace
+      return (state, target + cond.command[:, 2] * env.dt, yaw), trace
 
-    _, trace = jax.lax.scan(step, (state, trunk_yaw(state.data.qpos[:, 3:7])), schedule)
+    start = trunk_yaw(state.data.qpos[:, 3:7])
+    _, trace = jax.lax.scan(step, (state, start, start), schedule)
     return trace
 
 
