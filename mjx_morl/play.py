@@ -1,6 +1,7 @@
 """The MuJoCo viewer with an exported policy walking in real time: the human-guidance scenario.
 
   python -m mjx_morl.play --policy=FILE.npz [--preference=wc,wf,wr] [--terrain=flat|rough] [--step_in_place]
+      [--heading_hold=K]
 
 Pull the robot with the viewer's mouse perturbation (double-click the trunk, then ctrl + right-drag): the
 passive viewer writes that force into `xfrc_applied` at every `sync`. The keyboard changes the command and the
@@ -19,7 +20,7 @@ import mujoco.viewer
 import numpy as np
 
 from mjx_morl import cli, robot, sim2sim
-from mjx_morl.inference import NumpyPolicy
+from mjx_morl.inference import HeadingHold, NumpyPolicy
 
 # GLFW key codes, as the viewer's key_callback receives them.
 KEYS = dict(up=265, down=264, left=263, right=262, w=ord("W"), s=ord("S"), a=ord("A"), d=ord("D"),
@@ -94,12 +95,14 @@ def check_display(environ=os.environ, platform=sys.platform) -> None:
                      "`xvfb-run`, or render a video instead: python -m mjx_morl.sim2sim --policy=FILE.npz --video=out.mp4")
 
 
-def play(policy: NumpyPolicy, preference, terrain: str) -> None:
-  """Runs until the viewer window closes."""
+def play(policy: NumpyPolicy, preference, terrain: str, heading_hold: float = 0.0) -> None:
+  """Runs until the viewer window closes; `heading_hold` > 0 puts a `HeadingHold` of that gain between the keys'
+  command and the policy (it then resists a twist of the trunk too)."""
   check_display()
   model, data, ids = sim2sim.make_world(policy, terrain)
   command_range = policy.metadata["command_range"]
   state = {"controls": Controls(command=(0.0, 0.0, 0.0), preference=tuple(preference))}
+  hold = HeadingHold.for_policy(policy, heading_hold) if heading_hold else None
 
   def on_key(keycode):  # the viewer's thread; one assignment, read once per control step
     controls = apply_key(state["controls"], keycode, command_range)
@@ -120,11 +123,16 @@ def play(policy: NumpyPolicy, preference, terrain: str) -> None:
       start = time.perf_counter()
       controls = state["controls"]
       with viewer.lock():
-        sim2sim.control_step(model, data, ids, policy, np.asarray(controls.command), np.asarray(controls.preference))
+        command = np.asarray(controls.command)
+        if hold is not None:
+          command = hold(command, sim2sim.heading_of(sim2sim.heading_velocity(data, ids)[1]))
+        sim2sim.control_step(model, data, ids, policy, command, np.asarray(controls.preference))
         if sim2sim.trunk_height(model, data, ids) < policy.metadata["terminate_height"]:
           print("fell: back to the home pose")
           sim2sim.to_home(model, data)
           policy.reset()
+          if hold is not None:
+            hold.reset()
       viewer.sync()  # also applies the mouse perturbation to xfrc_applied for the next control step
       pull = data.xfrc_applied[:, :3].sum(axis=0)
       if np.linalg.norm(pull[:2]) >= PULL_THRESHOLD_N and start - last_report >= PULL_REPORT_S:
@@ -142,12 +150,14 @@ def main(argv=None):
   parser.add_argument("--step_in_place", action="store_true",
                       help="run the gait clock at zero command too, so a pull can lead the robot (for a "
                            "policy trained standing; one trained stepping in place does so anyway)")
+  parser.add_argument("--heading_hold", type=float, default=0.0,
+                      help="hold the commanded heading: w_z += K * heading error, K in (rad/s)/rad (0: off)")
   args = parser.parse_args(argv)
   with cli.reporting_bad_input(parser):
     policy = NumpyPolicy.load(args.policy)
     if args.step_in_place:
       policy.stand_when_still = False
-    play(policy, sim2sim.choose_preference(policy, args.preference), args.terrain)
+    play(policy, sim2sim.choose_preference(policy, args.preference), args.terrain, heading_hold=args.heading_hold)
 
 
 if __name__ == "__main__":

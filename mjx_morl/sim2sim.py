@@ -63,6 +63,11 @@ def heading_velocity(data: mujoco.MjData, ids: RobotIndices) -> tuple[np.ndarray
   return np.array([planar[0], planar[1], yaw_rate]), to_heading
 
 
+def heading_of(to_heading: np.ndarray) -> float:
+  """The trunk's heading (rad, world frame) from `heading_velocity`'s world-to-heading rotation."""
+  return float(np.arctan2(to_heading[0, 1], to_heading[0, 0]))
+
+
 def feet_down(data: mujoco.MjData, ids: RobotIndices) -> np.ndarray:
   """[2] bool: a sphere of the left / right foot touches something (the env's test)."""
   contact = data.contact  # the data.ncon active contacts
@@ -161,14 +166,14 @@ def run(policy: NumpyPolicy, preference=(1.0, 1.0, 1.0), command=(0.0, 0.0, 0.0)
       if force_follows_heading:
         applied[:3] = to_heading.T @ wrench[:3]
       data.xfrc_applied[ids.trunk] = applied
-      heading = np.arctan2(to_heading[0, 1], to_heading[0, 0])
-      control_step(model, data, ids, policy, command if hold is None else hold(command, heading), preference)
+      held = command if hold is None else hold(command, heading_of(to_heading))
+      control_step(model, data, ids, policy, held, preference)
       velocity, to_heading = heading_velocity(data, ids)
       force_velocity = np.array([*(policy.force_to_velocity * (to_heading @ applied[:3]))[:2],
                                  policy.torque_to_yaw_rate * torque_z])
       velocities.append(velocity)
       force_velocities.append(force_velocity)
-      yaws.append(np.arctan2(to_heading[0, 1], to_heading[0, 0]))
+      yaws.append(heading_of(to_heading))
       both_down.append(np.all(feet_down(data, ids)))
       if recorder is not None:
         recorder.maybe_add(step, data, _arrows(data, ids, to_heading, command, force_velocity))

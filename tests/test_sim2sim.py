@@ -210,7 +210,7 @@ def test_heading_hold_steers_against_a_turn(holding_policy, monkeypatch):
 
   def recording(model, data, ids, policy, command, preference):
     _, to_heading = sim2sim.heading_velocity(data, ids)
-    seen.append((np.arctan2(to_heading[0, 1], to_heading[0, 0]), np.array(command)))
+    seen.append((sim2sim.heading_of(to_heading), np.array(command)))
     step(model, data, ids, policy, command, preference)
 
   monkeypatch.setattr(sim2sim, "control_step", recording)
@@ -227,3 +227,13 @@ def test_cli_refuses_a_negative_heading_hold_gain(exported, capsys):
     sim2sim.main([f"--policy={exported}", "--seconds=0.1", "--heading_hold=-1"])
   assert exit_info.value.code == 1
   assert "FATAL: heading-hold gain must be finite and >= 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("module, runner", [(sim2sim, "run"), (play, "play")])
+def test_heading_hold_flag_reaches_the_loop(exported, monkeypatch, module, runner):
+  seen = []
+  monkeypatch.setattr(module, runner, lambda policy, *a, **k: seen.append(k["heading_hold"]))
+  monkeypatch.setattr(sim2sim, "report", lambda *a: "")
+  module.main([f"--policy={exported}"])
+  module.main([f"--policy={exported}", "--heading_hold=2.5"])
+  assert seen == [0.0, 2.5]
