@@ -5,9 +5,10 @@ decoder: the variant that meets the tracking target when its heading is held.
 tracks +0.83 m/s along its heading against 20 N at w_c = 2 but turns away from the pull, +0.74 along the start
 direction (ninetieth session). Driven through `inference.HeadingHold` of gain 4 (`--heading_hold=4`) it makes +0.825
 along its heading and +0.819 along the start direction (ninety-third session, MJX on an H100); the main policy so
-driven +0.751 / +0.747; seeds 2 and 3 of this config, so driven, +0.775 and +0.791 along the start direction. It rises with w_c in all six trade-off conditions, complies from 12 N, comes to rest within
-1.08 s, and is less robust than the main policy against 60–80 N pushes at zero command (MORL-c 92 / 65 / 38 %, the
-main policy 98.5 / 90.5 / 53.5 %, the baseline 100 / 100 / 90 %). Run it from the project root.
+driven +0.751 / +0.747, seeds 2 and 3 of this config +0.775 and +0.791 along the start direction. Alone it rises
+with w_c in all six trade-off conditions, complies from 12 N, comes to rest within 1.08 s, and is less robust than
+the main policy against 60–80 N pushes at zero command (MORL-c 92 / 65 / 38 %, the main policy 98.5 / 90.5 / 53.5 %,
+the baseline 100 / 100 / 90 %). Run it from the project root.
 """
 import ml_collections
 
