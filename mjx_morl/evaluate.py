@@ -116,9 +116,7 @@ def stepping_in_place(policy: Policy) -> Policy:
 def holding_heading(policy: Policy, gain: float) -> Policy:
   """`policy` driven through a heading hold of `gain` ((rad/s)/rad, `inference.HeadingHold`), named
   `<name>_hold<gain>`: its yaw-rate command steers back to the heading the schedule's command implies."""
-  if not (np.isfinite(gain) and gain >= 0):
-    raise ValueError(f"heading-hold gain must be finite and >= 0 (rad/s per rad of heading error), got {gain}")
-  return policy._replace(heading_hold=float(gain), name=f"{policy.name}_hold{gain:g}")
+  return policy._replace(heading_hold=inference.heading_hold_gain(gain), name=f"{policy.name}_hold{gain:g}")
 
 
 def init_policy(config, seed: int = 0, name: str = "init") -> Policy:

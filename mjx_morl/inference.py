@@ -211,6 +211,13 @@ class NumpyPolicy:
     return mlp(self._actor, self._activation, np.concatenate([actor_obs, latent]))
 
 
+def heading_hold_gain(gain) -> float:
+  """`gain` ((rad/s) per rad of heading error) as a float, or a ValueError unless it is finite and >= 0."""
+  if not (np.isfinite(gain) and gain >= 0):
+    raise ValueError(f"heading-hold gain must be finite and >= 0 (rad/s per rad of heading error), got {gain}")
+  return float(gain)
+
+
 def held_yaw_rate(yaw_rate, target, heading, gain, limit, xp=np):
   """The yaw-rate command that steers back to `target` heading: yaw_rate + gain * wrap(target - heading), clipped
   to [-limit, limit] (rad/s; headings in rad). xp: numpy, or jax.numpy where `evaluate` runs it compiled."""
@@ -228,9 +235,8 @@ class HeadingHold:
   """
 
   def __init__(self, gain: float, control_dt: float, max_yaw_rate: float):
-    if not (np.isfinite(gain) and gain >= 0):
-      raise ValueError(f"heading-hold gain must be finite and >= 0 (rad/s per rad of heading error), got {gain}")
-    self.gain, self.control_dt, self.max_yaw_rate = float(gain), float(control_dt), float(max_yaw_rate)
+    self.gain = heading_hold_gain(gain)
+    self.control_dt, self.max_yaw_rate = float(control_dt), float(max_yaw_rate)
     self.target = None  # rad; the first call's heading
 
   @classmethod
@@ -243,9 +249,10 @@ class HeadingHold:
 
   def __call__(self, command, heading: float) -> np.ndarray:
     """The command [3] (v_x, v_y, w_z) to give the policy this control step, the trunk's heading (rad) measured."""
-    command = _checked(dict(command=(command, 3), heading=(np.atleast_1d(heading), 1)))["command"].copy()
+    inputs = _checked(dict(command=(command, 3), heading=(np.atleast_1d(heading), 1)))
+    command, heading = inputs["command"].copy(), inputs["heading"][0]
     if self.target is None:
-      self.target = float(heading)
+      self.target = heading
     yaw_rate = command[2]
     command[2] = held_yaw_rate(yaw_rate, self.target, heading, self.gain, self.max_yaw_rate)
     self.target += yaw_rate * self.control_dt
