@@ -1,27 +1,17 @@
-"""MORL, stage 3: the stage-2 policy trained on with a sharper tracking kernel (σ = 0.10) and pushes at zero
-command 2.5 times as strong as while walking.
+"""MORL, stage 3: the stage-2 policy trained on with a sharper tracking kernel (σ = 0.10), pushes at zero command
+2.5 times as strong as while walking, and its first 40 train steps (7.9 M env steps) training only the critic and
+decoder.
 
-The main policy `policies/t1_morl.npz` is this run (docs/RESULTS.md, seventieth session). Against 60–80 N pushes at
-zero command it is above the baseline trained with even pushes (`policies/t1_baseline_tracker.npz`) for MORL-c, -m
-and -f at every force (GPU, 200 paired trials a cell), as was the same config with seed 1, and below the baseline
-trained with this stage (`policies/t1_baseline.npz`): MORL-c and -f at 70 and 80 N, MORL-m at 80 N (seventy-first
-session). It tracks +0.76 m/s against 20 N at w_c = 2 (MJX), 0.04 short of the target; the same stage with pushes
-as strong at zero command as while walking, `configs/t1_tracker.py`, tracks +0.81 and is below its baseline trained
-alike against those pushes. It complies from 10 N and comes to rest within 1.06 s in all 24 release trials. Like its
-seed it steps in place at zero command rather than stand. From another run's stage 2 (+0.71 m/s), this stage gave
-tracking back with seeds 0 and 1 (+0.53, +0.58; eighty-second and eighty-fourth sessions): the shipped run's gain is
-not the rule. Without the entropy bonus, with zero commands a fifth of the time, with half the KL target or with
-stage 2's σ = 0.15, seed 0 from that stage 2 ended at +0.57 to +0.64 (eighty-fifth session), and the two best of
-those together at +0.59 to +0.68 (eighty-sixth session). Stage 2 run on instead tracked +0.74 but survived 2-14 % of
-the 80 N pushes, as its start did: the robustness is this stage's. Tracking is not traded slowly: it falls to
-about 0 m/s by 20 M env steps and comes back, while the robustness is mostly there by then (eighty-seventh
-session); holding the actor for the critic's first 20 train steps (`ppo.critic_warmup_steps`) made the fall
-shallower, +0.14 instead of −0.01 m/s at 19.7 M (eighty-eighth); 40 such steps ended at +0.83 / +0.73 / +0.82 /
-+0.78 m/s with seeds 0–3, but along the start direction at +0.74 / +0.73 / +0.51 / +0.48, turning away from the
-pull, where this stage makes +0.65 (the main policy; −0.36 rad of turn) and +0.72 / +0.60 with seeds 2 and 3
-(eighty-ninth and ninetieth sessions), so this stage keeps none. A yaw term weighed 2.0 (`reward.yaw_tracking_weight`)
-stopped it walking, one of width 0.025 (`reward.yaw_tracking_sigma`) still turned (ninety-first session), and so
-did training pulls held in the heading frame (`perturb.force_follows_heading`, ninety-second). Run it from the
+The main policy `policies/t1_morl.npz` is this run (docs/RESULTS.md, eighty-ninth session, H200, seed 0). Driven
+through `inference.HeadingHold` of gain 4 (`--heading_hold=4`) it tracks +0.825 m/s along its heading and +0.819
+along the start direction against 20 N at w_c = 2 (MJX, H100, ninety-third session); alone +0.834 / +0.743, as it
+turns away from the pull. It rises with w_c in all six trade-off conditions, complies from 12 N, comes to rest
+within 1.08 s of a release and survives every 30-50 N push; like its seed it steps in place at zero command.
+The warm-up: over four seeds trained with and without it (ninety-third and ninety-fourth sessions, H100), it
+tracked better with the heading held in every pair, +0.78 against +0.67 m/s on average, and survived 70-80 N
+pushes at zero command less often as MORL-c (80 N: 45 against 66 %), as often as MORL-f; without it this stage
+loses its tracking in its first 20 M env steps and wins part of it back (eighty-seventh session). Without the
+warm-up it is `configs/t1_track_no_warmup.py`, the main policy until the ninety-fourth session. Run it from the
 project root.
 """
 import ml_collections
@@ -48,4 +38,7 @@ def get_config() -> ml_collections.ConfigDict:
   # 1.5 m/s everywhere, in t1_stand's recipe, took tracking to +0.37 m/s; 2.0 here was level with the baseline for
   # MORL-c and -f at 80 N (seventieth session).
   c.perturb.still_push_scale = 2.5
+  # The seed's actor held still while the fresh critic fits it: from a fresh critic's noisy advantages the actor
+  # first unlearns the tracking (docs/RESULTS.md, eighty-seventh to eighty-ninth and ninety-fourth sessions).
+  c.ppo.critic_warmup_steps = 40
   return c

@@ -98,7 +98,7 @@ def test_stored_configs_from_before_a_field_get_its_default():
 TRAINED_BY = (("t1_morl_stage1", "t1.py", None), ("t1_morl_stage2", "t1_finetune.py", "t1_morl_stage1"),
               ("t1_morl", "t1_track.py", "t1_morl_stage2"), ("t1_morl_stand", "t1_stand.py", "t1_morl_stage2"),
               ("t1_morl_tracker", "t1_tracker.py", "t1_morl_stage2"),
-              ("t1_morl_critic_warmup", "t1_track_critic_warmup.py", "t1_morl_stage2"),
+              ("t1_morl_no_warmup", "t1_track_no_warmup.py", "t1_morl_stage2"),
               ("t1_baseline_stage1", "t1_baseline.py", None),
               ("t1_baseline", "t1_baseline_track.py", "t1_baseline_stage1"),
               ("t1_baseline_tracker", "t1_baseline_tracker.py", "t1_baseline_stage1"), ("t1_sorl", "t1_sorl.py", None))
