@@ -4,9 +4,9 @@ critic warm-up (`configs/t1_track_no_warmup.py`).
 `policies/t1_baseline.npz` is this run (docs/RESULTS.md, seventy-first session; it stopped at 74.1 M of the 80 M env
 steps, the call's time limit), the baseline to compare the MORL policies with: stage 3's pushes, 2.5 times as strong
 at zero command, without the force objective. Against 60-80 N pushes at zero command it is above the main policy
-`policies/t1_morl.npz` from 70 N and above the policy trained as it was, `policies/t1_morl_no_warmup.npz`, for MORL-c
-and -f at 70 and 80 N and MORL-m at 80 N. It tracks better than both at w_c = 2 and complies with nothing. Run it from the
-project root.
+`policies/t1_morl.npz` from 70 N (MORL-c from 60 N) and above the policy trained as it was,
+`policies/t1_morl_no_warmup.npz`, for MORL-c and -f at 70 and 80 N and MORL-m at 80 N. It tracks at least as well as
+both at w_c = 2 and complies with nothing. Run it from the project root.
 """
 import ml_collections
 
