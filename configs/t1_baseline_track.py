@@ -6,7 +6,10 @@ steps, the call's time limit), the baseline to compare the MORL policies with: s
 at zero command, without the force objective. Against 60-80 N pushes at zero command it is above the main policy
 `policies/t1_morl.npz` from 70 N (MORL-c from 60 N) and above the policy trained as it was,
 `policies/t1_morl_no_warmup.npz`, for MORL-c and -f at 70 and 80 N and MORL-m at 80 N. It tracks at least as well as
-both at w_c = 2 and complies with nothing. Run it from the project root.
+both at w_c = 2 and complies with nothing. Trained with the main policy's critic warm-up too
+(`--config.ppo.critic_warmup_steps=40`, seeds 0 and 1, ninety-fifth session) it tracks and survives alike (80 N: 88 and
+84 %) and, seed 0, complies with nothing, so it is the baseline for both MORL stage-3 policies. Run it from the
+project root.
 """
 import ml_collections
 
